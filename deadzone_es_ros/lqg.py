@@ -1,0 +1,115 @@
+"""Discrete LQG design (§4.3, Appendix D) and the controller step function.
+
+Design follows MATLAB's ``dlqr`` and ``kalman(ss(A,[B B],C,[D D]),W,V)``: process noise w
+enters through B (and through D when the model has feedthrough), so the Kalman Riccati
+equation has Qn = B W Bᵀ, Rn = V + D W Dᵀ and cross term Nn = B W Dᵀ.
+
+Estimator forms:
+
+* ``predictive`` — x̂(k|k−1); u(k) is computed before y(k) is available:
+  x̂(k+1|k) = A x̂ + B u_f + L (y − C x̂ − D u_f),  L = (A P Cᵀ + Nn)(C P Cᵀ + Rn)⁻¹.
+* ``current`` — x̂(k|k) = x̂(k|k−1) + M (y − C x̂(k|k−1)), M = P Cᵀ (C P Cᵀ + Rn)⁻¹, then
+  u(k) from x̂(k|k). Needs D = 0 (otherwise y(k) depends on u(k): an algebraic loop).
+
+Which input u_f the filter is fed (``kalman_input``):
+
+* ``applied`` — the input the plant actually received, D_δ(u). The filter then models
+  the plant exactly, and the estimate stays consistent while the dead-zone is mis-compensated.
+* ``command`` — the controller's own output u = D̂_δ̂(v). Realistic when the actuator input
+  is not measured; the dead-zone mismatch then also biases the estimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from .dead_zone import dead_zone_inverse
+from .models import WheelModel
+
+
+@dataclass(frozen=True)
+class LqgDesign:
+    """Gains of the discrete LQG regulator for one model."""
+
+    A: np.ndarray
+    B: np.ndarray            # (n,)
+    C: np.ndarray            # (p, n)
+    D: np.ndarray            # (p,)
+    K: np.ndarray            # (n,) state feedback, v = −K x̂ (eq 4.13)
+    L: np.ndarray            # (n, p) predictive Kalman gain
+    M: np.ndarray            # (n, p) current (innovation) gain
+    closed_loop_poles: np.ndarray
+    estimator_poles: np.ndarray
+
+
+def design_lqg(model: WheelModel, state_weight: float, input_weight: float,
+               process_noise_cov: float, measurement_noise_cov: float) -> LqgDesign:
+    """LQR (Q = q I, R) via ``control.dlqr`` and Kalman gains via ``control.dare``."""
+    A, B, C, D = model.A, model.B.reshape(-1, 1), model.C, model.D.reshape(-1, 1)
+    n, p = A.shape[0], C.shape[0]
+    K, _, _ = control.dlqr(A, B, state_weight * np.eye(n), np.array([[input_weight]]))
+    W = np.array([[process_noise_cov]])
+    Qn = B @ W @ B.T
+    Rn = measurement_noise_cov * np.eye(p) + D @ W @ D.T
+    Nn = B @ W @ D.T
+    # Filter DARE is the dual of the regulator one: dare(Aᵀ, Cᵀ, Qn, Rn, S = Nn).
+    P, _, _ = control.dare(A.T, C.T, Qn, Rn, Nn)
+    innovation = C @ P @ C.T + Rn
+    L = (A @ P @ C.T + Nn) @ np.linalg.inv(innovation)
+    M = P @ C.T @ np.linalg.inv(innovation)
+    K = np.asarray(K, dtype=float).reshape(-1)
+    return LqgDesign(A=A, B=B.reshape(-1), C=C, D=D.reshape(-1), K=K, L=L, M=M,
+                     closed_loop_poles=np.linalg.eigvals(A - B @ K.reshape(1, -1)),
+                     estimator_poles=np.linalg.eigvals(A - L @ C))
+
+
+class LqgController:
+    """LQG regulator followed by the dead-zone inverse D̂_δ (Fig 2.6), batched over rows.
+
+    Per step: ``u = command(delta[, y])`` then, once the plant has acted,
+    ``update(y, u, u_applied)``. State is kept as an array of shape (batch, n).
+    """
+
+    def __init__(self, design: LqgDesign, estimator_form: str = "predictive",
+                 kalman_input: str = "applied", batch: int = 1):
+        if estimator_form not in ("predictive", "current"):
+            raise ValueError(f"estimator_form must be 'predictive' or 'current', not {estimator_form!r}")
+        if kalman_input not in ("applied", "command"):
+            raise ValueError(f"kalman_input must be 'applied' or 'command', not {kalman_input!r}")
+        if estimator_form == "current" and np.any(design.D != 0.0):
+            raise ValueError("the current estimator form needs a model without feedthrough (D = 0)")
+        self.design = design
+        self.estimator_form = estimator_form
+        self.kalman_input = kalman_input
+        self._At = design.A.T.copy()
+        self._Ct = design.C.T.copy()
+        self._Lt = design.L.T.copy()
+        self._Mt = design.M.T.copy()
+        self._K = design.K.copy()
+        self._B = design.B.copy()
+        self._D = design.D.copy()
+        self.x_hat = np.zeros((batch, design.A.shape[0]))
+
+    def reset(self) -> None:
+        self.x_hat[:] = 0.0
+
+    def command(self, delta, y=None) -> np.ndarray:
+        """u(k) = D̂_δ(−K x̂) (eq 2.2, 4.13); ``y`` = y(k) is needed by the current form only."""
+        if self.estimator_form == "current":
+            innovation = y - self.x_hat @ self._Ct
+            self.x_hat = self.x_hat + innovation @ self._Mt
+        v = -(self.x_hat @ self._K)
+        return dead_zone_inverse(v, delta)
+
+    def update(self, y, u_command, u_applied) -> None:
+        """Advance the estimate to x̂(k+1|k) with y(k) and the fed input (``kalman_input``)."""
+        u_f = u_applied if self.kalman_input == "applied" else u_command
+        drive = u_f[:, None] * self._B
+        if self.estimator_form == "predictive":
+            innovation = y - self.x_hat @ self._Ct - u_f[:, None] * self._D
+            self.x_hat = self.x_hat @ self._At + drive + innovation @ self._Lt
+        else:
+            self.x_hat = self.x_hat @ self._At + drive
