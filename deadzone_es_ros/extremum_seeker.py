@@ -134,6 +134,15 @@ class ExtremumSeeker:
         self._mopp.clear()
         self.delta = self._applied(self.k)
 
+    def skip(self) -> np.ndarray:
+        """Advance the sample index without a θ sample (a rejected or missing θ(k)).
+
+        δ̂ and the windows are held; the dither keeps its phase. Returns δ(k+1).
+        """
+        self.k += 1
+        self.delta = self._applied(self.k)
+        return self.delta
+
     # -- the step --------------------------------------------------------------------------
     def step(self, theta: np.ndarray, adapt: bool = True) -> SeekerOutput:
         """Consume θ(k); return δ(k+1), δ̂(k+1), J(k), ξ(k). ``adapt=False`` freezes δ̂ (stale θ)."""

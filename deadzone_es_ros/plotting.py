@@ -1,0 +1,39 @@
+"""Fig 4.5 / 4.7-style panels: δ̂, θ, J and ξ against time (matplotlib, headless)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def plot_run(time, delta_hat, theta, cost, gradient, path: str, title: str = "",
+             true_dead_zone: float | None = None, es_start_s: float | None = None) -> str:
+    """Write a 4-panel PNG to ``path`` and return the path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    time = np.asarray(time, dtype=float)
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
+    panels = [
+        (delta_hat, r"$\hat\delta$", "(a) tuned dead-zone compensator parameter"),
+        (theta, r"$\theta$ [rad]", "(b) body angle"),
+        (cost, r"$J$", r"(c) cost function (RMS of $\theta$ over N samples)"),
+        (gradient, r"$\xi$", "(d) estimated gradient (MOPP filter output)"),
+    ]
+    for ax, (values, label, caption) in zip(axes, panels):
+        ax.plot(time, values, linewidth=0.8)
+        ax.set_ylabel(label)
+        ax.set_title(caption, fontsize=9, loc="left")
+        ax.grid(True, alpha=0.3)
+        if es_start_s is not None and es_start_s >= 0:
+            ax.axvline(es_start_s, color="0.6", linestyle=":", linewidth=0.8)
+    if true_dead_zone is not None:
+        axes[0].axhline(true_dead_zone, color="C3", linestyle="--", linewidth=0.8, label=r"true $\delta$")
+        axes[0].legend(loc="lower right", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
