@@ -91,7 +91,8 @@ class ExtremumSeeker:
         self.delta_hat_initial = np.broadcast_to(np.clip(np.asarray(
             config.delta_hat_initial if delta_hat_initial is None else delta_hat_initial, float),
             config.delta_hat_min, config.delta_hat_max), shape).copy()
-        self._omega = 2.0 * np.pi / config.period
+        # cos(2πj/L), j = 0…L−1: d1 and d2 are table look-ups (k mod L), no trig per step.
+        self._cosine = np.cos(2.0 * np.pi * np.arange(config.period) / config.period)
         self._cost = MovingSum(config.cost_window, batch)
         self._mopp = MovingSum(config.period, batch)
         self.enabled = True
@@ -102,11 +103,11 @@ class ExtremumSeeker:
     # -- signals ---------------------------------------------------------------------------
     def dither(self, k: int) -> np.ndarray:
         """d1(k) = a cos(2πk/L) (eq 3.4)."""
-        return self.amplitude * np.cos(self._omega * k)
+        return self.amplitude * self._cosine[k % self.config.period]
 
     def demodulation(self, k: int) -> np.ndarray:
         """d2(k) = a cos(2π(k − φ)/L) (eq 3.9)."""
-        return self.amplitude * np.cos(self._omega * (k - self.config.phase))
+        return self.amplitude * self._cosine[(k - self.config.phase) % self.config.period]
 
     def active(self, k: int) -> bool:
         """Dither and integrator are on at step k."""

@@ -90,7 +90,7 @@ class LqgController:
         self._Mt = design.M.T.copy()
         self._K = design.K.copy()
         self._B = design.B.copy()
-        self._D = design.D.copy()
+        self._D = design.D.copy() if np.any(design.D != 0.0) else None
         self.x_hat = np.zeros((batch, design.A.shape[0]))
 
     def reset(self) -> None:
@@ -109,7 +109,9 @@ class LqgController:
         u_f = u_applied if self.kalman_input == "applied" else u_command
         drive = u_f[:, None] * self._B
         if self.estimator_form == "predictive":
-            innovation = y - self.x_hat @ self._Ct - u_f[:, None] * self._D
+            innovation = y - self.x_hat @ self._Ct
+            if self._D is not None:
+                innovation = innovation - u_f[:, None] * self._D
             self.x_hat = self.x_hat @ self._At + drive + innovation @ self._Lt
         else:
             self.x_hat = self.x_hat @ self._At + drive

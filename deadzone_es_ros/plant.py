@@ -24,7 +24,7 @@ class WheelPlant:
         self._At = model.A.T.copy()
         self._B = model.B.copy()
         self._Ct = model.C.T.copy()
-        self._D = model.D.copy()
+        self._D = model.D.copy() if model.has_feedthrough else None
         self._theta = model.theta_state
         self._x0 = np.asarray(model.initial_state, dtype=float)
         self.process_noise_std = process_noise_std
@@ -47,7 +47,9 @@ class WheelPlant:
         if self.process_noise_std:
             u_applied = u_applied + self._rng.normal(0.0, self.process_noise_std, u_applied.shape)
         theta = self.x[:, self._theta].copy()
-        y = self.x @ self._Ct + u_applied[:, None] * self._D
+        y = self.x @ self._Ct
+        if self._D is not None:
+            y = y + u_applied[:, None] * self._D
         if self.measurement_noise_std:
             y = y + self._rng.normal(0.0, self.measurement_noise_std, y.shape)
         self.x = self.x @ self._At + u_applied[:, None] * self._B

@@ -86,7 +86,7 @@ def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeke
         dh_o[:, k] = result.delta_hat
         j_o[:, k] = result.cost
         g_o[:, k] = result.gradient
-        if np.any(np.abs(theta) > tilt_limit) or not np.all(np.isfinite(theta)):
+        if not np.abs(theta).max() <= tilt_limit:  # also true for NaN
             reason = f"|theta| exceeded the tilt limit {tilt_limit:g} rad at step {k}"
             k += 1
             return {name: arr[:, :k] for name, arr in out.items()}, k, reason

@@ -1,0 +1,48 @@
+"""``deadzone-es simulate``: series, PNG and JSON summary of one offline run."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from .paths import PHYSICAL, ROOT
+
+
+def _simulate(tmp_path, *args):
+    out = tmp_path / "out"
+    summary = tmp_path / "summary.json"
+    proc = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "simulate", "--config", PHYSICAL,
+                           "--out", str(out), "--json", str(summary), *args],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return out, json.loads(summary.read_text())
+
+
+def test_simulate_writes_series_png_and_a_summary_with_the_documented_keys(tmp_path):
+    out, summary = _simulate(tmp_path, "--t-end", "300", "--es-start", "200")
+    for key in ("delta_hat_final", "theta_amplitude_initial", "cost_initial", "cost_final",
+                "convergence_time_s", "steps", "wall_time_s"):
+        assert key in summary
+    assert summary["steps"] == 30_000
+    assert summary["theta_amplitude_initial"] == pytest.approx(0.094, abs=0.002)
+    png = (out / "run.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    series = np.loadtxt(out / "series.csv", delimiter=",", skiprows=1)
+    assert series.shape == (30_000, 8)
+    assert series[-1, 5] == pytest.approx(summary["delta_hat_final"], abs=1e-15)
+
+
+def test_es_start_minus_one_keeps_delta_hat_fixed_and_reports_no_convergence(tmp_path):
+    _, summary = _simulate(tmp_path, "--t-end", "50", "--es-start", "-1", "--delta-hat0", "1.0")
+    assert summary["delta_hat_final"] == 1.0
+    assert summary["convergence_time_s"] is None
+    assert summary["cost_initial"] == summary["cost_final"]
+
+
+def test_thesis_run_summary_reports_convergence(tmp_path):
+    _, summary = _simulate(tmp_path, "--t-end", "1000", "--es-start", "200")
+    assert 2.0 <= summary["delta_hat_final"] <= 2.2
+    assert summary["cost_initial"] / summary["cost_final"] >= 100
+    assert 0 < summary["convergence_time_s"] < 800

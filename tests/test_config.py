@@ -1,0 +1,97 @@
+"""Configuration: one source, validated, with messages that name the parameter."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from deadzone_es_ros.config import ConfigError, load_config, load_parameter_files, parse_parameter_yaml
+
+from .paths import CLMOESP, PHYSICAL, ROOT
+
+
+def _overlay(tmp_path, body: str) -> str:
+    path = tmp_path / "overlay.yaml"
+    path.write_text("/**:\n  ros__parameters:\n" + body)
+    return str(path)
+
+
+def test_thesis_defaults_come_from_the_parameter_file():
+    config = load_config([PHYSICAL])
+    s = config.seeker
+    assert (s.amplitude, s.period, s.gain, s.phase, s.cost_window) == (1 / 16, 1800, 3.0, 100, 180)
+    assert s.start_step == 20_000 and config.true_dead_zone == 2.0 and config.sample_time == 0.01
+    assert config.measurement_noise_cov == 1e-4 and config.process_noise_cov == 1.0
+
+
+def test_overlay_files_override_earlier_ones_like_repeated_params_files():
+    config = load_config([PHYSICAL, CLMOESP])
+    assert config.model == "clmoesp" and config.seeker.gain == 1.0
+
+
+@pytest.mark.parametrize("body, name", [
+    ("    model: wheelie\n", "model"),
+    ("    extremum_seeker:\n      period: 180\n", "extremum_seeker.period"),
+    ("    extremum_seeker:\n      cost_window: 180.5\n", "extremum_seeker.cost_window"),
+    ("    extremum_seeker:\n      amplitude: 0.0\n", "extremum_seeker.amplitude"),
+    ("    extremum_seeker:\n      amplitude: -0.1\n", "extremum_seeker.amplitude"),
+    ("    sample_time: 0.0\n", "sample_time"),
+    ("    true_dead_zone: .nan\n", "true_dead_zone"),
+    ("    extremum_seeker:\n      gain: .inf\n", "extremum_seeker.gain"),
+    ("    extremum_seeker:\n      period: 'many'\n", "extremum_seeker.period"),
+    ("    controller:\n      estimator_form: sideways\n", "controller.estimator_form"),
+    ("    made_up: 1\n", "made_up"),
+])
+def test_bad_value_is_refused_with_a_message_naming_the_parameter(tmp_path, body, name):
+    with pytest.raises(ConfigError, match=f"'{name}'"):
+        load_config([PHYSICAL, _overlay(tmp_path, body)])
+
+
+def test_missing_key_is_refused_with_a_message_naming_it(tmp_path):
+    text = open(PHYSICAL).read().replace("    true_dead_zone: 2.0", "")
+    path = tmp_path / "incomplete.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match="'true_dead_zone' is missing"):
+        load_config([str(path)])
+
+
+def test_current_estimator_with_the_feedthrough_model_is_refused(tmp_path):
+    with pytest.raises(ConfigError, match="controller.estimator_form"):
+        load_config([PHYSICAL, CLMOESP, _overlay(tmp_path, "    controller:\n      estimator_form: current\n")])
+
+
+def test_file_without_ros_parameters_is_refused():
+    with pytest.raises(ConfigError, match="ros__parameters"):
+        parse_parameter_yaml("a: 1\n", "x.yaml")
+
+
+def test_yaml_1_1_booleans_are_not_mistaken_for_strings():
+    # rcl reads YAML 1.1, where an unquoted `no` is a boolean: our loader agrees and refuses it.
+    with pytest.raises(ConfigError, match="'controller.kalman_input'"):
+        flat = parse_parameter_yaml("/**:\n  ros__parameters:\n    controller:\n      kalman_input: no\n")
+        from deadzone_es_ros.config import SPECS, check_value
+        check_value(SPECS["controller.kalman_input"], flat["controller.kalman_input"])
+
+
+@pytest.mark.parametrize("args, name", [
+    (["--model", "clmoesp", "--t-end", "-5"], "simulation.t_end"),
+    (["--K", "nan"], "extremum_seeker.gain"),
+])
+def test_cli_reports_bad_values_in_one_line_without_traceback(args, name):
+    proc = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "simulate", "--config", PHYSICAL] + args,
+                          capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert f"'{name}'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_cli_reports_a_missing_config_file_clearly(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "simulate", "--config",
+                           str(tmp_path / "nope.yaml")], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "cannot read configuration" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_every_parameter_in_the_file_is_declared_and_every_declared_one_is_in_the_file():
+    from deadzone_es_ros.config import SPECS
+    assert set(load_parameter_files([PHYSICAL])) == set(SPECS)

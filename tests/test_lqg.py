@@ -1,0 +1,59 @@
+"""LQG design (§4.3, Appendix D) and the controller step."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from deadzone_es_ros.config import load_parameter_files
+from deadzone_es_ros.lqg import LqgController, design_lqg
+from deadzone_es_ros.models import build_model
+
+from .paths import CLMOESP, PHYSICAL
+
+
+def _design(paths):
+    model = build_model(load_parameter_files(paths))
+    return model, design_lqg(model, 1.0, 1.0, 1.0, 1e-4)
+
+
+@pytest.mark.parametrize("paths", [[PHYSICAL], [PHYSICAL, CLMOESP]], ids=["physical", "clmoesp"])
+def test_lqg_regulator_and_estimator_are_stable(paths):
+    _, design = _design(paths)
+    assert np.max(np.abs(design.closed_loop_poles)) < 1.0
+    assert np.max(np.abs(design.estimator_poles)) < 1.0
+
+
+def test_lqr_gain_solves_the_riccati_equation_of_eq_4_14():
+    model, design = _design([PHYSICAL])
+    A, B = model.A, model.B.reshape(-1, 1)
+    S = scipy.linalg.solve_discrete_are(A, B, np.eye(4), np.eye(1))
+    K = np.linalg.solve(B.T @ S @ B + 1.0, B.T @ S @ A).ravel()   # eq 4.13
+    np.testing.assert_allclose(design.K, K, rtol=1e-8)
+
+
+def test_kalman_gain_with_feedthrough_uses_noise_through_B_and_D():
+    model, design = _design([PHYSICAL, CLMOESP])
+    A, B, C, D = model.A, model.B.reshape(-1, 1), model.C, model.D.reshape(-1, 1)
+    Qn, Rn, Nn = B @ B.T, 1e-4 * np.eye(2) + D @ D.T, B @ D.T
+    P = scipy.linalg.solve_discrete_are(A.T, C.T, Qn, Rn, s=Nn)
+    L = (A @ P @ C.T + Nn) @ np.linalg.inv(C @ P @ C.T + Rn)
+    np.testing.assert_allclose(design.L, L, rtol=1e-6, atol=1e-10)
+
+
+def test_current_form_is_refused_for_a_model_with_feedthrough():
+    _, design = _design([PHYSICAL, CLMOESP])
+    with pytest.raises(ValueError, match="feedthrough"):
+        LqgController(design, "current")
+
+
+def test_predictive_estimate_converges_to_the_plant_state_without_dead_zone():
+    model, design = _design([PHYSICAL])
+    controller = LqgController(design, "predictive", "applied")
+    x = np.array([0.01, 0.0, 0.0, 0.0])
+    for _ in range(3000):
+        u = controller.command(np.zeros(1))
+        y = model.C @ x
+        controller.update(y[None, :], u, u)
+        x = model.A @ x + model.B * u[0]
+    assert np.max(np.abs(controller.x_hat[0] - x)) < 1e-6
+    assert np.max(np.abs(x)) < 1e-4   # and the loop regulates the state to 0

@@ -1,0 +1,51 @@
+"""The two WHEEL models against the matrices printed in the thesis."""
+
+import numpy as np
+import pytest
+
+from deadzone_es_ros.config import load_parameter_files
+from deadzone_es_ros.models import build_model, physical_continuous
+
+from .paths import CLMOESP, PHYSICAL
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_parameter_files([PHYSICAL])
+
+
+def test_physical_continuous_model_reproduces_printed_Ac_and_Bc(params):
+    table = {k.split(".", 1)[1]: v for k, v in params.items()
+             if k.startswith("physical.") and k not in ("physical.theta_state", "physical.initial_state")}
+    sys = physical_continuous(table)
+    printed_A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [104.05, 0, 0, 0.06], [-341.64, 0, 0, -0.37]])
+    printed_B = np.array([0, 0, 37.8, -232.7])
+    # Printed to two decimals (4.8); g is not in Table 4.1, so allow 0.1 %.
+    np.testing.assert_allclose(sys.A, printed_A, rtol=1e-3, atol=6e-3)
+    np.testing.assert_allclose(np.ravel(sys.B), printed_B, rtol=2e-3)
+
+
+def test_physical_discrete_model_reproduces_printed_zoh_matrices(params):
+    model = build_model(params)
+    printed_A = np.array([[1, 0, 0.01, 0], [-0.02, 1, -0.0001, 0.01], [1.04, 0, 1, 0], [-3.42, 0, -0.02, 1]])
+    printed_B = np.array([0.002, -0.01, 0.38, -2.32])
+    np.testing.assert_allclose(model.A, printed_A, atol=6e-3)
+    # printed to two decimals: half a unit of the last digit
+    np.testing.assert_allclose(model.B, printed_B, atol=5e-3)
+    np.testing.assert_array_equal(model.C, [[0, 1, 0, 0], [0, 0, 1, 0]])
+    assert model.system.dt == 0.01
+    assert model.theta_state == 0 and model.initial_state == (0.01, 0.0, 0.0, 0.0)
+
+
+def test_physical_model_is_open_loop_unstable(params):
+    assert np.max(np.abs(np.linalg.eigvals(build_model(params).A))) > 1.0
+
+
+def test_clmoesp_model_is_the_printed_five_state_model_with_feedthrough():
+    params = load_parameter_files([PHYSICAL, CLMOESP])
+    model = build_model(params)
+    assert model.n_states == 5 and model.has_feedthrough
+    assert model.A[0, 0] == 1.0033 and model.A[4, 4] == 0.9341
+    np.testing.assert_array_equal(model.D, [-0.0108, 0.0401])
+    # The unstable pole the README discusses (≈ 1.0808).
+    assert np.max(np.abs(np.linalg.eigvals(model.A))) == pytest.approx(1.0808, abs=1e-4)
