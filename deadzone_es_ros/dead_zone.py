@@ -12,8 +12,9 @@ import numpy as np
 def dead_zone(u, delta):
     """D_δ(u) = u − δ for u > δ, 0 for |u| ≤ δ, u + δ for u < −δ (eq 2.1)."""
     u = np.asarray(u, dtype=float)
-    # u − clip(u, −δ, δ) is exactly eq 2.1 in one pass: u − δ, 0, u + δ on the three pieces.
-    return u - np.clip(u, -delta, delta)
+    # u − clip(u, −δ, δ) is exactly eq 2.1: u − δ, 0, u + δ on the three pieces.
+    # (minimum/maximum: np.clip's Python wrapper costs more than the arithmetic here.)
+    return u - np.minimum(np.maximum(u, -delta), delta)
 
 
 def dead_zone_inverse(u_hat, delta):

@@ -157,8 +157,8 @@ class ExtremumSeeker:
         else:
             gradient = np.zeros(self.batch)
         if active and adapt:
-            self.delta_hat = np.clip(self.delta_hat - self.gain * gradient,
-                                     self.config.delta_hat_min, self.config.delta_hat_max)
+            self.delta_hat = np.minimum(np.maximum(self.delta_hat - self.gain * gradient,
+                                                   self.config.delta_hat_min), self.config.delta_hat_max)
         self.k = k + 1
         self.delta = self._applied(self.k)
         return SeekerOutput(self.delta, self.delta_hat.copy(), cost, gradient)
