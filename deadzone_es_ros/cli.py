@@ -55,4 +55,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run through the package module so verbs raise the same CliError class that main catches.
+    from deadzone_es_ros.cli import main as package_main
+
+    sys.exit(package_main())

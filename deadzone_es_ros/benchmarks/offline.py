@@ -13,7 +13,6 @@ import time
 import numpy as np
 
 from ..config import load_config
-from ..simulation import simulate, simulate_batch
 
 DEFAULT_CONFIG = os.path.join(os.path.dirname(__file__), "..", "..", "config", "physical.yaml")
 
@@ -37,6 +36,8 @@ def _best(fn, repeat: int) -> float:
 
 
 def main(args) -> int:
+    from ..simulation import simulate, simulate_batch   # here, so building the CLI parser stays light
+
     paths = args.config or [os.path.normpath(DEFAULT_CONFIG)]
     config = load_config(paths, **{"simulation.t_end": args.t_end})
     steps = config.steps

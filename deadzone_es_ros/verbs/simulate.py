@@ -7,8 +7,6 @@ import os
 
 import numpy as np
 
-from ..plotting import plot_run
-from ..simulation import simulate
 from ..summary import summarize_series
 from ._common import add_experiment_arguments, experiment_from_args, write_json
 
@@ -33,6 +31,9 @@ def write_series(path: str, result) -> None:
 
 
 def main(args) -> int:
+    from ..plotting import plot_run        # imported here: `deadzone-es --help` stays fast
+    from ..simulation import simulate
+
     config = experiment_from_args(args)
     result = simulate(config)
     summary = run_summary(result)

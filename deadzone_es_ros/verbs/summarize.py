@@ -1,9 +1,44 @@
-"""``deadzone-es summarize``: not written yet."""
+"""``deadzone-es summarize BAG``: the run summary (same keys and maths as ``simulate``) from a bag.
+
+Sample time, cost window and ES start come from the bag's ``deadzone_es_ros.run`` metadata;
+θ, δ̂ and J are the n-th messages of /theta, /delta_hat and /cost (step n). A truncated bag
+is summarised over its readable prefix, reported in ``stopped_reason``, and exits 1.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from ..bag import BagError, load_recorded_run
+from ..cli import CliError
+from ..summary import finite_or_none, summarize_series
+from ._common import write_json
 
 
 def add_arguments(parser) -> None:
-    pass
+    parser.add_argument("bag", metavar="BAG", help="bag directory (or its .mcap file)")
+    parser.add_argument("--json", metavar="FILE", help="write the JSON summary here")
+
+
+def run_summary(run) -> dict:
+    summary = summarize_series(run["theta"], run["delta_hat"], run["cost"], run.sample_time, run.cost_window,
+                               run.es_start_step, run.wall_time_s)
+    summary = {key: finite_or_none(value) for key, value in summary.items()}
+    summary.update(model=run.model, stopped_reason=str(run.truncation) if run.truncation else None)
+    return summary
 
 
 def main(args) -> int:
-    raise SystemExit("deadzone-es summarize: not implemented yet")
+    try:
+        run = load_recorded_run(args.bag)
+    except BagError as exc:
+        raise CliError(str(exc)) from None
+    summary = run_summary(run)
+    write_json(args.json, summary)
+    print(json.dumps(summary, indent=2, sort_keys=True))
+    if run.truncation:
+        print(f"deadzone-es summarize: warning: bag '{args.bag}' is {run.truncation}; "
+              f"summarised the readable {run.steps} steps", file=sys.stderr)
+        return 1
+    return 0

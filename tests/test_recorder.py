@@ -1,0 +1,327 @@
+"""The ``recorder`` node: a recorded lockstep run of the real graph, clean stops, SIGKILL recovery."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+rclpy = pytest.importorskip("rclpy")
+
+from deadzone_es_ros.bag import GRAPH_TOPICS, BagReader  # noqa: E402
+from deadzone_es_ros.config import load_config  # noqa: E402
+
+from .paths import PHYSICAL, ROOT  # noqa: E402
+
+BIN = os.path.dirname(sys.executable)
+GRAPH_DOMAIN, SIGNAL_DOMAIN, KILL_DOMAIN, LIVE_DOMAIN = 22, 25, 26, 28
+DATA_TOPICS = [topic for topic in GRAPH_TOPICS if topic != "/clock"]
+T_END = 5.0
+
+
+def ros_env(domain):
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain),
+               PYTHONUNBUFFERED="1")
+    return env
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory):
+    """One lockstep run of plant, controller and extremum_seeker, recorded by the recorder."""
+    from deadzone_es_ros.orchestration import Graph
+
+    bag = tmp_path_factory.mktemp("rec") / "lockstep_bag"
+    overrides = {"simulation.t_end": T_END, "extremum_seeker.start_time": 1.0}
+    with Graph([PHYSICAL], overrides, mode="lockstep", domain_id=GRAPH_DOMAIN, record_bag=str(bag),
+               log_dir=str(tmp_path_factory.mktemp("logs"))) as graph:
+        why = graph.run(timeout=120)
+        result = graph.stop()
+    assert why == "done", result.logs
+    return bag, result, overrides
+
+
+def test_recorder_stops_cleanly_and_reports_per_topic_counts(recorded_run):
+    _, result, _ = recorded_run
+    assert result.exit_codes["recorder"] == 0 and "recorder" not in result.killed
+    log = result.logs["recorder"]
+    assert "Traceback" not in log
+    bag_counts = {name: info.count for name, info in BagReader(recorded_run[0]).topics().items()}
+    for topic in GRAPH_TOPICS:
+        assert f"{topic}: {bag_counts[topic]} messages" in log
+
+
+def test_lockstep_bag_holds_every_published_message(recorded_run):
+    bag, result, _ = recorded_run
+    reader = BagReader(bag)
+    messages = list(reader.messages())
+    assert reader.truncation is None
+    steps = int(round(T_END / 0.01))
+    for topic in DATA_TOPICS:                                          # RELIABLE: nothing may be lost
+        seqs = [m.sequence for m in messages if m.topic == topic]
+        assert len(seqs) == result.observed.counts[topic], topic       # what the observer received
+        assert seqs == list(range(1, len(seqs) + 1)), topic            # = every DDS sequence number published
+    # /clock is BEST_EFFORT by the graph's design (rclpy's clock QoS): a tick may be dropped in transport;
+    # the recorder keeps the order and reports each gap
+    clock_seqs = [m.sequence for m in messages if m.topic == "/clock"]
+    assert clock_seqs == sorted(set(clock_seqs)) and len(clock_seqs) >= 0.9 * result.observed.counts["/clock"]
+    missing = clock_seqs[-1] - len(clock_seqs)
+    assert f"/clock: {len(clock_seqs)} messages" in result.logs["recorder"]
+    assert f"{missing} lost (sequence gaps)" in result.logs["recorder"].split("/clock:")[1].splitlines()[0]
+    assert len([m for m in messages if m.topic == "/theta"]) == steps
+    # lockstep: times are simulated time, on the 10 ms grid, non-decreasing in file order
+    log_times = np.array([m.log_time for m in messages])
+    assert np.all(np.diff(log_times) >= 0) and np.all(log_times % 10_000_000 == 0)
+    assert all(m.publish_time == m.log_time for m in messages)
+    assert log_times[-1] <= steps * 10_000_000
+
+
+def test_lockstep_bag_is_readable_with_mcap_ros2_and_rosbags(recorded_run):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag, result, _ = recorded_run
+    mcap_file = bag / f"{bag.name}_0.mcap"
+    with open(mcap_file, "rb") as handle:
+        decoded = [(c.topic, msg) for _, c, _, msg in
+                   make_reader(handle, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    theta = [msg.data for topic, msg in decoded if topic == "/theta"]
+    np.testing.assert_array_equal(theta, result.observed.series("theta"))
+    stamps = [msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec for t, msg in decoded if t == "/measurement"]
+    np.testing.assert_array_equal(stamps, result.observed.measurement_stamps_ns)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for source in (bag, mcap_file):
+        with AnyReader([source], default_typestore=store) as reader:
+            counts = {c.topic: 0 for c in reader.connections}
+            cost = []
+            for conn, _, raw in reader.messages():
+                counts[conn.topic] += 1
+                if conn.topic == "/cost":
+                    cost.append(reader.deserialize(raw, conn.msgtype).data)
+        assert counts == {name: info.count for name, info in BagReader(bag).topics().items()}
+        assert all(counts[topic] == result.observed.counts[topic] for topic in DATA_TOPICS)
+        np.testing.assert_array_equal(cost, result.observed.series("cost"))
+
+
+def test_lockstep_metadata_yaml_agrees_with_the_file_and_run_metadata_is_present(recorded_run):
+    from mcap.reader import make_reader
+
+    bag, result, overrides = recorded_run
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    with open(bag / f"{bag.name}_0.mcap", "rb") as handle:
+        summary = make_reader(handle).get_summary()
+    stats = summary.statistics
+    assert info["message_count"] == stats.message_count
+    assert info["starting_time"]["nanoseconds_since_epoch"] == stats.message_start_time == 0
+    assert info["duration"]["nanoseconds"] == stats.message_end_time - stats.message_start_time
+    by_topic = {e["topic_metadata"]["name"]: e for e in info["topics_with_message_count"]}
+    assert set(by_topic) == set(GRAPH_TOPICS)
+    for channel in summary.channels.values():
+        entry = by_topic[channel.topic]
+        assert entry["message_count"] == stats.channel_message_counts[channel.id]
+        if channel.topic in DATA_TOPICS:
+            assert entry["message_count"] == result.observed.counts[channel.topic]
+        assert entry["topic_metadata"]["type"] == GRAPH_TOPICS[channel.topic]
+        offered = entry["topic_metadata"]["offered_qos_profiles"]
+        assert offered == yaml.safe_load(channel.metadata["offered_qos_profiles"])
+        # what the graph's publishers offer (read from discovery, as rosbag2 does)
+        assert offered[0]["reliability"] == ("best_effort" if channel.topic == "/clock" else "reliable")
+        assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+    run = BagReader(bag).run_metadata()
+    assert run["mode"] == "lockstep" and run["model"] == "physical"
+    assert run["parameters"]["simulation.t_end"] == T_END and run["parameters"]["sample_time"] == 0.01
+    assert run["git_revision"] and run["package_version"]
+
+
+def test_summarize_of_the_lockstep_bag_reproduces_the_run_summary(recorded_run, tmp_path):
+    from deadzone_es_ros.summary import summarize_series
+
+    bag, result, overrides = recorded_run
+    config = load_config([PHYSICAL], **overrides)
+    observed = result.observed                      # the run's own summary, from what the graph published
+    expected = summarize_series(observed.series("theta"), observed.series("delta_hat"), observed.series("cost"),
+                                config.sample_time, config.seeker.cost_window, config.seeker.start_step, None)
+    expected.update(model=config.model, stopped_reason=None)
+    out = tmp_path / "summary.json"
+    proc = subprocess.run([os.path.join(BIN, "deadzone-es"), "summarize", str(bag), "--json", str(out)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(out.read_text())
+    assert set(got) == set(expected)
+    for key in expected:
+        if key != "wall_time_s":
+            assert got[key] == expected[key], key
+    assert got["wall_time_s"] > 0
+
+
+class FloatPublisher:
+    """In-process publisher of increasing Float64 values on /theta and /u at ``rate_hz``."""
+
+    def __init__(self, domain, rate_hz):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from std_msgs.msg import Float64
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("test_publisher", context=self.context)
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+                         durability=DurabilityPolicy.VOLATILE)
+        self.pubs = [self.node.create_publisher(Float64, topic, qos) for topic in ("/theta", "/u")]
+        self.msg_type = Float64
+        self.rate_hz = rate_hz
+        self.sent = []            # (monotonic time, value)
+        self._stop = threading.Event()
+        self._thread = None
+
+    def wait_matched(self, timeout=15.0):
+        deadline = time.monotonic() + timeout
+        while any(p.get_subscription_count() < 1 for p in self.pubs):
+            assert time.monotonic() < deadline, "recorder did not subscribe"
+            time.sleep(0.02)
+
+    def start(self):
+        def loop():
+            start = time.monotonic()
+            k = 0
+            while not self._stop.is_set():
+                for pub in self.pubs:
+                    pub.publish(self.msg_type(data=float(k)))
+                self.sent.append((time.monotonic(), float(k)))
+                k += 1
+                delay = start + k / self.rate_hz - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+        self._thread = threading.Thread(target=loop, daemon=True)
+        self._thread.start()
+
+    def close(self):
+        self._stop.set()
+        if self._thread:
+            self._thread.join()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def start_recorder(bag, domain, *params):
+    cmd = [os.path.join(BIN, "recorder"), "--ros-args", "-p", f"bag_path:={bag}",
+           "-p", "topics:=['/theta', '/u']", *params]
+    return subprocess.Popen(cmd, env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+
+
+def test_recorder_exits_0_on_sigterm_with_a_complete_bag(tmp_path):
+    bag = tmp_path / "term"
+    publisher = FloatPublisher(SIGNAL_DOMAIN, 200.0)
+    recorder = start_recorder(bag, SIGNAL_DOMAIN)
+    try:
+        publisher.wait_matched()
+        publisher.start()
+        time.sleep(1.5)
+        publisher._stop.set()
+        publisher._thread.join()
+        time.sleep(0.5)                                  # let the last samples arrive
+        sent = len(publisher.sent)
+        started = time.monotonic()
+        os.killpg(recorder.pid, signal.SIGTERM)
+        out, _ = recorder.communicate(timeout=10)
+        assert time.monotonic() - started < 2.0
+    finally:
+        if recorder.poll() is None:
+            os.killpg(recorder.pid, signal.SIGKILL)
+        publisher.close()
+    assert recorder.returncode == 0, out
+    assert "Traceback" not in out and f"/theta: {sent} messages" in out
+    reader = BagReader(bag)
+    values = [m.decode().data for m in reader.messages(["/theta"])]
+    assert reader.truncation is None and values == [float(k) for k in range(sent)]
+    assert (bag / "metadata.yaml").is_file()
+
+
+def test_sigkill_of_the_recorder_leaves_a_readable_prefix_missing_at_most_a_second(tmp_path):
+    bag = tmp_path / "killed"
+    publisher = FloatPublisher(KILL_DOMAIN, 200.0)
+    recorder = start_recorder(bag, KILL_DOMAIN, "-p", "flush_period:=0.5")
+    try:
+        publisher.wait_matched()
+        publisher.start()
+        time.sleep(2.3)
+        killed_at = time.monotonic()
+        os.killpg(recorder.pid, signal.SIGKILL)
+        recorder.communicate(timeout=10)
+    finally:
+        publisher.close()
+    sent_before_kill = [v for t, v in publisher.sent if t <= killed_at]
+    reader = BagReader(bag)
+    assert not (bag / "metadata.yaml").exists()
+    values = [m.decode().data for m in reader.messages(["/theta"])]
+    assert reader.truncation is not None
+    assert f"truncated after {reader.truncation.messages} messages" in str(reader.truncation)
+    assert values == [float(k) for k in range(len(values))]          # an intact prefix, in order
+    lost = len(sent_before_kill) - len(values)
+    assert 0 <= lost <= 200, f"{lost} messages (of {len(sent_before_kill)}) lost at 200 Hz"
+    print(f"SIGKILL: recovered {len(values)} of {len(sent_before_kill)} /theta messages; lost {lost} "
+          f"({lost / 200:.2f} s at 200 Hz)")
+
+
+def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(recorded_run, tmp_path):
+    """``replay --plant-outputs-only`` in place of the plant: the live seeker turns the recorded θ
+    into exactly the recorded δ, the live controller answers the recorded measurements."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import Float64
+
+    bag, result, overrides = recorded_run
+    env = ros_env(LIVE_DOMAIN)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=LIVE_DOMAIN, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("live_listener", context=context)
+    got = {"/u": [], "/delta": []}
+    qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+    subs = {t: node.create_subscription(Float64, t, lambda m, t=t: got[t].append(m.data), qos) for t in got}
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    params = ["--ros-args", "--params-file", PHYSICAL, "-p", "mode:=realtime"]
+    for name, value in overrides.items():
+        params += ["-p", f"{name}:={value}"]
+    live = [subprocess.Popen([os.path.join(BIN, name), *params], env=env, start_new_session=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            for name in ("controller", "extremum_seeker")]
+    try:
+        deadline = time.monotonic() + 20
+        while any(s.get_publisher_count() < 1 for s in subs.values()):   # both nodes up and matched
+            assert time.monotonic() < deadline, "live nodes did not come up"
+            executor.spin_once(timeout_sec=0.05)
+        player = subprocess.Popen([os.path.join(BIN, "deadzone-es"), "replay", str(bag), "--plant-outputs-only", "--rate", "2",
+                                   "--wait-for-subscribers", "1"], env=env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)
+        while player.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+        settle = time.monotonic() + 1.0
+        while time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.05)
+        assert player.returncode == 0, player.stderr.read()
+    finally:
+        for proc in live:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        codes = [proc.wait(timeout=10) for proc in live]
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    logs = [proc.stdout.read() for proc in live]
+    assert codes == [0, 0], logs
+    steps = int(round(T_END / 0.01))
+    recorded_delta = [m.decode().data for m in BagReader(bag).messages(["/delta"])]
+    assert got["/delta"] == recorded_delta[:len(got["/delta"])] and len(got["/delta"]) == steps + 1
+    # real-time controller: one u per replayed measurement once it holds a δ (δ(0) may reach it
+    # after measurement(0), which then goes unanswered)
+    assert steps - 1 <= len(got["/u"]) <= steps and np.all(np.isfinite(got["/u"]))
