@@ -63,7 +63,7 @@
       delta_hat_min: 0.0            # anti-windup bounds on the integrator state
       delta_hat_max: 10.0
       mopp_fill: continuous         # continuous: MOPP window fills from k = 0 | restart: empty at ES start
-      stale_periods: 5              # θ silent this many periods -> freeze adaptation (nodes)
+      stale_periods: 20             # θ silent this many periods (200 ms) -> freeze adaptation (nodes)
 
     simulation:
       t_end: 1000.0                 # [s]

@@ -69,14 +69,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("physical.theta_state", "integer", "index of theta in the physical model state", 0, 3,
                   nodes=_PLANT_CTRL),
     ParameterSpec("physical.initial_state", "double_array", "x(0) of the physical model [theta phi dtheta dphi]",
-                  nodes=("plant",)),
+                  nodes=_PLANT_CTRL),
     ParameterSpec("clmoesp.A", "double_array", "CL-MOESP A, row-major n x n", nodes=_PLANT_CTRL),
     ParameterSpec("clmoesp.B", "double_array", "CL-MOESP B, n x 1", nodes=_PLANT_CTRL),
     ParameterSpec("clmoesp.C", "double_array", "CL-MOESP C, row-major p x n", nodes=_PLANT_CTRL),
     ParameterSpec("clmoesp.D", "double_array", "CL-MOESP D, p x 1", nodes=_PLANT_CTRL),
     ParameterSpec("clmoesp.theta_state", "integer", "index of theta in the CL-MOESP state", 0, 63,
                   nodes=_PLANT_CTRL),
-    ParameterSpec("clmoesp.initial_state", "double_array", "x(0) of the CL-MOESP model", nodes=("plant",)),
+    ParameterSpec("clmoesp.initial_state", "double_array", "x(0) of the CL-MOESP model", nodes=_PLANT_CTRL),
     # LQG, §4.3
     ParameterSpec("controller.state_weight", "double", "LQR state weight q (Q = q I)", 0.0, _INF, True,
                   nodes=("controller",)),
@@ -112,7 +112,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=("continuous", "restart"), nodes=_ES),
     ParameterSpec("extremum_seeker.stale_periods", "integer",
                   "theta silent for this many periods freezes adaptation", 1, 10**6, nodes=_ES),
-    ParameterSpec("simulation.t_end", "double", "length of a run [s]", 0.0, 1e7, True, nodes=()),
+    ParameterSpec("simulation.t_end", "double", "length of a run [s]", 0.0, 1e7, True, nodes=("plant",)),
 )
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}

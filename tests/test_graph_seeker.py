@@ -44,7 +44,7 @@ def test_stale_theta_freezes_delta_hat_and_adaptation_resumes_when_theta_returns
     _feed(g, pub, msg_type, 1.0)
     before = g.observer.count("/delta_hat")
     held = g.observer.latest("delta_hat")
-    time.sleep(0.5)                                   # > stale_periods (5) x Ts = 0.05 s of silence
+    time.sleep(0.5)                                   # > stale_periods (20) x Ts = 0.2 s of silence
     assert g.observer.count("/delta_hat") == before and g.observer.latest("delta_hat") == held
     _feed(g, pub, msg_type, 1.0)
     result = g.stop()

@@ -165,7 +165,7 @@ def realtime_run(configs, seconds: float) -> dict:
 
 
 def main(args) -> int:
-    from ..orchestration import Graph, default_domain_id
+    from ..orchestration import default_domain_id
 
     configs = args.config or [DEFAULT_CONFIG]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(default_domain_id()))
@@ -189,7 +189,6 @@ def main(args) -> int:
     print("bench graph: real-time run ...", file=sys.stderr, flush=True)
     figures["realtime"] = realtime_run(configs, args.realtime_seconds)
     figures["bench_wall_s"] = time.monotonic() - started
-    _ = Graph  # (imported to fail early without rclpy)
     _print(figures)
     if args.json:
         from ..verbs._common import write_json

@@ -35,14 +35,13 @@ class ControllerNode(Node):
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
-        self.params = p = declare_node_parameters(
-            self, "controller", extra=("physical.initial_state", "clmoesp.initial_state"))
+        self.params = p = declare_node_parameters(self, "controller")
         if p["controller.estimator_form"] != "predictive":
             raise ConfigError(
                 "parameter 'controller.estimator_form': 'current' is not supported by the node graph "
                 "(u(k) is published before y(k) exists); use 'predictive'")
         self.mode = p["mode"]
-        model = build_model(p)       # build_model also wants x(0), though the design ignores it
+        model = build_model(p)
         self.outputs = len(model.output_names)
         design = design_lqg(model, p["controller.state_weight"], p["controller.input_weight"],
                             p["controller.process_noise_cov"], p["controller.measurement_noise_cov"])

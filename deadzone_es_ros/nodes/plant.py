@@ -49,7 +49,7 @@ class PlantNode(Node):
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
-        self.params = p = declare_node_parameters(self, "plant", extra=("simulation.t_end",))
+        self.params = p = declare_node_parameters(self, "plant")
         self.mode = p["mode"]
         self.model = build_model(p)
         self.plant = WheelPlant(self.model, p["true_dead_zone"], 1, p["process_noise_std"],
