@@ -1,8 +1,9 @@
 """``deadzone-es``: small composable verbs over the core (argument glue only).
 
 Each verb lives in ``deadzone_es_ros.verbs.<name>`` and provides ``add_arguments(parser)``
-and ``main(args) -> int``; verbs are imported only when used, so ``simulate`` never
-imports rclpy.
+and ``main(args) -> int``. Verb modules import only argument glue at module level; the heavy
+imports (python-control, rclpy, matplotlib) happen inside ``main``, so building the parser is
+cheap and ``simulate`` never imports rclpy.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from .config import ConfigError
 VERBS = {
     "simulate": "run the closed loop offline (no ROS) and write series, PNG and JSON summary",
     "run": "run the three-node ROS 2 graph (lockstep or real time) and summarise it",
+    "reproduce": "measure every chapter-4 number of the README's reproduction table (offline)",
     "bench": "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing",
     "replay": "republish a recorded bag with its original timing",
     "monitor": "list / hz / echo / dashboard for a running graph (no ros2 CLI needed)",

@@ -100,7 +100,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("extremum_seeker.cost_window", "integer", "RMS cost window N [samples]", 1, 10**7,
                   nodes=_ES),
     ParameterSpec("extremum_seeker.start_time", "double", "ES on at this time [s]; negative = never",
-                  -_INF, _INF, nodes=_ES),
+                  -1e7, 1e7, nodes=_ES),
     ParameterSpec("extremum_seeker.delta_hat_initial", "double", "initial estimate delta_hat(0)", -100.0,
                   100.0, nodes=_ES),
     ParameterSpec("extremum_seeker.delta_hat_min", "double", "lower anti-windup bound on delta_hat",
@@ -183,10 +183,16 @@ def check_value(spec: ParameterSpec, value: Any) -> Any:
         for item in value:
             if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
                 raise ConfigError(f"{where}: every entry must be a finite number, got {item!r}")
+            if isinstance(item, int):
+                raise ConfigError(f"{where}: write {item}.0, not {item}: rcl reads a list with an integer "
+                                  "entry as an integer array")
             items.append(float(item))
         return tuple(items)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{where}: expected a number, got {value!r}")
+    if spec.kind == "double" and isinstance(value, int):
+        # rcl types an unquoted 3 as an integer and the node would refuse it: refuse it here too.
+        raise ConfigError(f"{where}: write {value}.0, not {value}: a double parameter needs a decimal point")
     if spec.kind == "integer":
         if isinstance(value, float):
             if not value.is_integer():
@@ -282,10 +288,14 @@ def build_seeker_config(v: Mapping[str, Any]) -> ExtremumSeekerConfig:
         raise ConfigError(f"parameter 'extremum_seeker.delta_hat_min': {low} must be below delta_hat_max {high}")
     start_time = v["extremum_seeker.start_time"]
     start_step = -1 if start_time < 0 else int(round(start_time / v["sample_time"]))
+    initial = v["extremum_seeker.delta_hat_initial"]
+    if not low <= initial <= high:
+        raise ConfigError(f"parameter 'extremum_seeker.delta_hat_initial': {initial} lies outside the "
+                          f"anti-windup bounds [{low}, {high}] (extremum_seeker.delta_hat_min/max)")
     return ExtremumSeekerConfig(
         amplitude=v["extremum_seeker.amplitude"], period=period, gain=v["extremum_seeker.gain"],
         phase=v["extremum_seeker.phase"], cost_window=window, start_step=start_step,
-        delta_hat_initial=min(max(v["extremum_seeker.delta_hat_initial"], low), high),
+        delta_hat_initial=initial,
         delta_hat_min=low, delta_hat_max=high, mopp_fill=v["extremum_seeker.mopp_fill"],
         stale_periods=v["extremum_seeker.stale_periods"])
 
@@ -306,6 +316,27 @@ def _assemble(v: Mapping[str, Any]) -> ExperimentConfig:
         seeker=build_seeker_config(v), t_end=v["simulation.t_end"])
 
 
+def default_config_path(name: str = "physical.yaml") -> str:
+    """Where the package's own ``config/<name>`` is: the source tree (editable install) or
+    ``<prefix>/share/deadzone_es_ros/config`` (pip or colcon install)."""
+    import os
+    import sys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates = [os.path.join(os.path.dirname(here), "config", name),
+                  os.path.join(sys.prefix, "share", "deadzone_es_ros", "config", name)]
+    try:  # a colcon install: the ament index knows the prefix
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(os.path.join(get_package_share_directory("deadzone_es_ros"), "config", name))
+    except Exception:  # noqa: BLE001 - not a ROS install, or the package is not in the index
+        pass
+    for path in candidates:
+        if os.path.isfile(path):
+            return path
+    raise ConfigError(f"cannot find the package's {name}; give --config FILE")
+
+
 def load_config(paths: Iterable[str], **overrides: Any) -> ExperimentConfig:
     """Load parameter files, apply non-None overrides (dotted names) and validate."""
     params = load_parameter_files(paths)
@@ -315,4 +346,4 @@ def load_config(paths: Iterable[str], **overrides: Any) -> ExperimentConfig:
 
 __all__ = ["ConfigError", "ParameterSpec", "PARAMETERS", "SPECS", "specs_for", "parse_parameter_yaml",
            "load_parameter_files", "check_value", "ExperimentConfig", "ExtremumSeekerConfig",
-           "build_config", "build_seeker_config", "load_config", "replace"]
+           "build_config", "build_seeker_config", "default_config_path", "load_config", "replace"]

@@ -41,6 +41,13 @@ class WheelPlant:
         """θ(k) of the current state."""
         return self.x[:, self._theta]
 
+    def measure(self) -> np.ndarray:
+        """y(k) = C x(k) (+ sensor noise) before the input acts: for models without feedthrough."""
+        y = self.x @ self._Ct
+        if self.measurement_noise_std:
+            y = y + self._rng.normal(0.0, self.measurement_noise_std, y.shape)
+        return y
+
     def step(self, u):
         """Apply u(k); return (u_applied, y(k), θ(k)) and advance x to x(k+1)."""
         u_applied = dead_zone(u, self.true_dead_zone)

@@ -73,7 +73,7 @@ def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeke
     for k in range(steps):
         delta = seeker.delta
         if current:
-            u = controller.command(delta, plant.x @ plant._Ct)
+            u = controller.command(delta, plant.measure())   # current form: D = 0, y(k) before u(k)
         else:
             u = controller.command(delta)
         u_applied, y, theta = plant.step(u)

@@ -1,6 +1,7 @@
 """``deadzone-es simulate``: series, PNG and JSON summary of one offline run."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -46,3 +47,14 @@ def test_thesis_run_summary_reports_convergence(tmp_path):
     assert 2.0 <= summary["delta_hat_final"] <= 2.2
     assert summary["cost_initial"] / summary["cost_final"] >= 100
     assert 0 < summary["convergence_time_s"] < 800
+
+
+def test_reproduce_prints_the_measured_table_with_the_thesis_rows():
+    proc = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "reproduce"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0] == "| where | thesis | measured |"
+    assert all(line.count("|") == 4 for line in lines)          # one row each, no stray pipes
+    k3 = next(line for line in lines if line.startswith("| §4.4.2 physical, K = 3 |"))
+    assert 2.0 <= float(re.search(r"δ̂ → ([0-9.]+)", k3).group(1)) <= 2.2

@@ -1,6 +1,5 @@
 """Configuration: one source, validated, with messages that name the parameter."""
 
-import json
 import subprocess
 import sys
 
@@ -42,6 +41,9 @@ def test_overlay_files_override_earlier_ones_like_repeated_params_files():
     ("    extremum_seeker:\n      period: 'many'\n", "extremum_seeker.period"),
     ("    controller:\n      estimator_form: sideways\n", "controller.estimator_form"),
     ("    made_up: 1\n", "made_up"),
+    ("    extremum_seeker:\n      gain: 3\n", "extremum_seeker.gain"),           # rcl would type it int
+    ("    physical:\n      initial_state: [1, 0.0, 0.0, 0.0]\n", "physical.initial_state"),
+    ("    extremum_seeker:\n      delta_hat_initial: 50.0\n", "extremum_seeker.delta_hat_initial"),
 ])
 def test_bad_value_is_refused_with_a_message_naming_the_parameter(tmp_path, body, name):
     with pytest.raises(ConfigError, match=f"'{name}'"):

@@ -7,19 +7,16 @@ the same process one after the other, and their ratio.
 from __future__ import annotations
 
 import json
-import os
 import time
 
 import numpy as np
 
-from ..config import load_config
-
-DEFAULT_CONFIG = os.path.join(os.path.dirname(__file__), "..", "..", "config", "physical.yaml")
+from ..config import default_config_path, load_config
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--config", action="append", metavar="FILE",
-                        help="parameter file(s) (default: config/physical.yaml of the source tree)")
+                        help="parameter file(s) (default: the package's config/physical.yaml)")
     parser.add_argument("--t-end", type=float, default=1000.0, metavar="S", help="simulated time per run")
     parser.add_argument("--batch", type=int, default=64, help="runs in the batched simulation")
     parser.add_argument("--repeat", type=int, default=3, help="best of this many timings")
@@ -38,7 +35,7 @@ def _best(fn, repeat: int) -> float:
 def main(args) -> int:
     from ..simulation import simulate, simulate_batch   # here, so building the CLI parser stays light
 
-    paths = args.config or [os.path.normpath(DEFAULT_CONFIG)]
+    paths = args.config or [default_config_path()]
     config = load_config(paths, **{"simulation.t_end": args.t_end})
     steps = config.steps
     gains = np.linspace(0.5, 5.0, args.batch)
