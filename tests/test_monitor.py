@@ -14,9 +14,9 @@ rclpy = pytest.importorskip("rclpy")
 
 from deadzone_es_ros.verbs.monitor import RateWindow, format_hz  # noqa: E402
 
-from .paths import ROOT  # noqa: E402
+from .paths import ROOT, ros_domain  # noqa: E402
 
-DOMAIN = 24
+DOMAIN = ros_domain(24)
 DEADZONE_ES = os.path.join(os.path.dirname(sys.executable), "deadzone-es")
 WALL_HZ = 200.0          # the publisher's wall rate; simulated time advances 10 ms per message (100 Hz)
 

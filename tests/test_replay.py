@@ -14,9 +14,9 @@ rclpy = pytest.importorskip("rclpy")
 
 from deadzone_es_ros.bag import GRAPH_TOPICS, BagWriter  # noqa: E402
 
-from .paths import ROOT  # noqa: E402
+from .paths import ROOT, ros_domain  # noqa: E402
 
-DOMAIN = 23
+DOMAIN = ros_domain(23)
 DEADZONE_ES = os.path.join(os.path.dirname(sys.executable), "deadzone-es")
 TS_NS = 10_000_000
 STEPS = 150
