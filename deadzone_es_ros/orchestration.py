@@ -25,6 +25,7 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
+from struct import unpack_from as _unpack_from
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
@@ -135,45 +136,62 @@ class GraphResult:
     extra: dict = field(default_factory=dict)
 
 
+def _cdr_float64(data: bytes) -> float:
+    """std_msgs/msg/Float64 from its serialized CDR bytes (4-byte encapsulation header, then the double)."""
+    return _unpack_from("<d" if data[1] else ">d", data, 4)[0]
+
+
+def _cdr_stamp_ns(data: bytes) -> int:
+    """The leading builtin_interfaces/Time (JointState header.stamp, Clock.clock) in ns, from CDR bytes."""
+    sec, nanosec = _unpack_from("<iI" if data[1] else ">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 class _Observer:
-    """In-process rclpy node subscribed to every graph topic (its own context and domain)."""
+    """In-process rclpy node subscribed to every graph topic (its own context and domain).
+
+    Subscriptions take the serialized bytes (``raw=True``) and the callbacks only unpack the
+    one double / stamp they keep and append to lists: the observer shares the 2 cores with
+    the graph it measures, so it must cost as little per message as possible.
+    """
 
     def __init__(self, domain_id: int, mode: str, qos_depth: int = 100000):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
+
+        from .nodes._common import LeanExecutor
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=_no_signals())
         self.node = rclpy.create_node("graph_observer", context=self.context,
                                       start_parameter_services=False)
-        # Deep reader history so a busy test process never drops a sample of a fast lockstep run.
+        # Deep reader history so a busy test process never drops a sample of a fast lockstep run;
+        # /clock too is RELIABLE (the plant's /clock writer is reliable): every tick is observed.
         deep = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                           depth=qos_depth, durability=DurabilityPolicy.VOLATILE)
-        clock_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST,
-                               depth=qos_depth)
         self.lock = threading.Lock()
         self.counts = {topic: 0 for topic in TOPICS}
         self.times: dict[str, list[float]] = {topic: [] for topic in TOPICS}
         self.values: dict[str, list[float]] = {name: [] for name in SERIES.values()}
-        self.stamps: list[float] = []
+        self.stamps: list[int] = []
         self.gaps = {topic: 0 for topic in TOPICS}
         self._last_seq: dict[str, int] = {}
         self.last_clock_s = None
         self.subscriptions = {}
         for topic, name in SERIES.items():
             self.subscriptions[topic] = self.node.create_subscription(
-                Float64, topic, self._float_callback(topic, name), deep)
+                Float64, topic, self._callback(topic, self.values[name], _cdr_float64), deep, raw=True)
         self.subscriptions["/measurement"] = self.node.create_subscription(
-            JointState, "/measurement", self._on_measurement, deep)
+            JointState, "/measurement", self._callback("/measurement", self.stamps, _cdr_stamp_ns), deep,
+            raw=True)
         if mode == "lockstep":
-            self.subscriptions["/clock"] = self.node.create_subscription(Clock, "/clock", self._on_clock,
-                                                                         clock_qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
+            self.subscriptions["/clock"] = self.node.create_subscription(
+                Clock, "/clock", self._on_clock, deep, raw=True)
+        self.executor = LeanExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-observer", daemon=True)
         self._thread.start()
@@ -181,8 +199,11 @@ class _Observer:
     def _spin(self):
         try:
             self.executor.spin()
-        except Exception:  # noqa: BLE001 - context shut down by close()
-            pass
+        except Exception as exc:  # noqa: BLE001 - context shut down by close(), else reported
+            if self.context.ok():
+                print(f"graph observer: spin failed: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+                import traceback
+                traceback.print_exc()
 
     def _register(self, topic: str, info) -> None:
         self.counts[topic] += 1
@@ -194,24 +215,28 @@ class _Observer:
                 self.gaps[topic] += 1
             self._last_seq[topic] = seq
 
-    def _float_callback(self, topic: str, name: str):
-        values = self.values[name]
+    def _callback(self, topic: str, kept: list, decode: Callable[[bytes], Any]):
+        """Count one message of ``topic`` and append ``decode(bytes)`` to ``kept``."""
+        counts, times, last_seq, lock, now = self.counts, self.times[topic], self._last_seq, self.lock, time.monotonic
+        append = kept.append
 
-        def callback(msg, info=None):
-            with self.lock:
-                self._register(topic, info)
-                values.append(msg.data)
+        def callback(data, info):
+            seq = info.get("publication_sequence_number")
+            with lock:
+                counts[topic] += 1
+                times.append(now())
+                append(decode(data))
+                if seq:
+                    last = last_seq.get(topic)
+                    if last is not None and seq != last + 1:
+                        self.gaps[topic] += 1
+                    last_seq[topic] = seq
         return callback
 
-    def _on_measurement(self, msg, info=None):
-        with self.lock:
-            self._register("/measurement", info)
-            self.stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-
-    def _on_clock(self, msg, info=None):
+    def _on_clock(self, data, info):
         with self.lock:
             self._register("/clock", info)
-            self.last_clock_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+            self.last_clock_s = _cdr_stamp_ns(data) * 1e-9
 
     def count(self, topic: str) -> int:
         return self.counts[topic]
@@ -262,9 +287,9 @@ class _Observer:
             self.executor.shutdown(timeout_sec=1.0)
         except Exception:  # noqa: BLE001
             pass
+        self._thread.join(timeout=2.0)     # the spin thread is out of its wait before entities go
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
-        self._thread.join(timeout=2.0)
 
 
 def _no_signals():

@@ -13,12 +13,13 @@ from tests.paths import PHYSICAL
 
 def test_run_verb_lockstep_summary_equals_simulate_and_reports_topic_rates(tmp_path):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "deadzone_es_ros.cli", "run", "--config", PHYSICAL, "--t-end", "15",
+    # 30 s (3000 steps): long enough for at least one 2 s progress line on a fast graph
+    cmd = [sys.executable, "-m", "deadzone_es_ros.cli", "run", "--config", PHYSICAL, "--t-end", "30",
            "--es-start", "10", "--json", str(tmp_path / "run.json"), "--out", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads((tmp_path / "run.json").read_text())
-    expected = run_summary(simulate(load_config([PHYSICAL], **{"simulation.t_end": 15.0,
+    expected = run_summary(simulate(load_config([PHYSICAL], **{"simulation.t_end": 30.0,
                                                                 "extremum_seeker.start_time": 10.0})))
     assert expected["convergence_time_s"] is not None
     for key in SUMMARY_KEYS:
@@ -26,8 +27,8 @@ def test_run_verb_lockstep_summary_equals_simulate_and_reports_topic_rates(tmp_p
         if key != "wall_time_s":
             assert summary[key] == expected[key], key
     assert summary["mode"] == "lockstep"
-    assert summary["topics"]["/theta"] == {"count": 1500, "rate_hz": 100.0}
-    assert summary["topics"]["/delta_hat"]["count"] == 1500
+    assert summary["topics"]["/theta"] == {"count": 3000, "rate_hz": 100.0}
+    assert summary["topics"]["/delta_hat"]["count"] == 3000
     assert (out / "run.png").stat().st_size > 10000
     assert "delta_hat =" in done.stderr                # progress lines on stderr
 

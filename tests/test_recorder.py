@@ -22,7 +22,6 @@ from .paths import PHYSICAL, ROOT  # noqa: E402
 
 BIN = os.path.dirname(sys.executable)
 GRAPH_DOMAIN, SIGNAL_DOMAIN, KILL_DOMAIN, LIVE_DOMAIN = 22, 25, 26, 28
-DATA_TOPICS = [topic for topic in GRAPH_TOPICS if topic != "/clock"]
 T_END = 5.0
 
 
@@ -63,17 +62,13 @@ def test_lockstep_bag_holds_every_published_message(recorded_run):
     messages = list(reader.messages())
     assert reader.truncation is None
     steps = int(round(T_END / 0.01))
-    for topic in DATA_TOPICS:                                          # RELIABLE: nothing may be lost
+    for topic in GRAPH_TOPICS:                              # all RELIABLE (/clock too): nothing may be lost
         seqs = [m.sequence for m in messages if m.topic == topic]
         assert len(seqs) == result.observed.counts[topic], topic       # what the observer received
         assert seqs == list(range(1, len(seqs) + 1)), topic            # = every DDS sequence number published
-    # /clock is BEST_EFFORT by the graph's design (rclpy's clock QoS): a tick may be dropped in transport;
-    # the recorder keeps the order and reports each gap
-    clock_seqs = [m.sequence for m in messages if m.topic == "/clock"]
-    assert clock_seqs == sorted(set(clock_seqs)) and len(clock_seqs) >= 0.9 * result.observed.counts["/clock"]
-    missing = clock_seqs[-1] - len(clock_seqs)
-    assert f"/clock: {len(clock_seqs)} messages" in result.logs["recorder"]
-    assert f"{missing} lost (sequence gaps)" in result.logs["recorder"].split("/clock:")[1].splitlines()[0]
+        assert f"{topic}: {len(seqs)} messages, " in result.logs["recorder"], topic
+    assert "0 lost (sequence gaps)" in result.logs["recorder"].split("/clock:")[1].splitlines()[0]
+    assert len([m for m in messages if m.topic == "/clock"]) >= steps    # t_0 … t_{N-1} (t_0 maybe repeated)
     assert len([m for m in messages if m.topic == "/theta"]) == steps
     # lockstep: times are simulated time, on the 10 ms grid, non-decreasing in file order
     log_times = np.array([m.log_time for m in messages])
@@ -107,7 +102,7 @@ def test_lockstep_bag_is_readable_with_mcap_ros2_and_rosbags(recorded_run):
                 if conn.topic == "/cost":
                     cost.append(reader.deserialize(raw, conn.msgtype).data)
         assert counts == {name: info.count for name, info in BagReader(bag).topics().items()}
-        assert all(counts[topic] == result.observed.counts[topic] for topic in DATA_TOPICS)
+        assert all(counts[topic] == result.observed.counts[topic] for topic in GRAPH_TOPICS)
         np.testing.assert_array_equal(cost, result.observed.series("cost"))
 
 
@@ -127,13 +122,12 @@ def test_lockstep_metadata_yaml_agrees_with_the_file_and_run_metadata_is_present
     for channel in summary.channels.values():
         entry = by_topic[channel.topic]
         assert entry["message_count"] == stats.channel_message_counts[channel.id]
-        if channel.topic in DATA_TOPICS:
-            assert entry["message_count"] == result.observed.counts[channel.topic]
+        assert entry["message_count"] == result.observed.counts[channel.topic]
         assert entry["topic_metadata"]["type"] == GRAPH_TOPICS[channel.topic]
         offered = entry["topic_metadata"]["offered_qos_profiles"]
         assert offered == yaml.safe_load(channel.metadata["offered_qos_profiles"])
         # what the graph's publishers offer (read from discovery, as rosbag2 does)
-        assert offered[0]["reliability"] == ("best_effort" if channel.topic == "/clock" else "reliable")
+        assert offered[0]["reliability"] == "reliable"
         assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
     run = BagReader(bag).run_metadata()
     assert run["mode"] == "lockstep" and run["model"] == "physical"

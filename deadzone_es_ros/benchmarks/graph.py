@@ -2,8 +2,9 @@
 
 1. Lockstep: steps/s and × real time of the 3-node graph (observer receive times of /theta).
 2. Floor: rclpy ping-pong round trip between two processes (Float64, the graph's QoS), median
-   and p99, with the echo process on SingleThreadedExecutor and, if present, rclpy's
-   EventsExecutor; the ratio lockstep step time / ping-pong RTT (a step is 3 hops in series).
+   and p99: both processes on the nodes' LeanExecutor (the floor the graph runs against), then
+   the echo process on SingleThreadedExecutor and, if present, rclpy's EventsExecutor; the
+   ratio lockstep step time / lean ping-pong RTT (a step is 3 hops in series).
 3. Real time (~20 s): /theta period jitter |Δt − Ts| p50/p99 at the observer, control latency
    (measurement published → u received by the plant) p50/p99 and late controls, as the
    plant reports them at exit.
@@ -57,6 +58,9 @@ def echo_main(executor_kind: str) -> int:
     if executor_kind == "events":
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
+    elif executor_kind == "lean":
+        from ..nodes._common import LeanExecutor
+        executor = LeanExecutor()
     else:
         executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -71,7 +75,8 @@ def echo_main(executor_kind: str) -> int:
 
 
 def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0) -> dict:
-    """Round trips from this process (SingleThreadedExecutor) through an echo process."""
+    """Round trips from this process through an echo process; both on the graph nodes'
+    LeanExecutor for ``lean``, else this side on SingleThreadedExecutor."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -88,7 +93,11 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
     got = []
     node.create_subscription(Float64, "/bench_pong", lambda m: got.append(m.data), DATA_QOS)
     pub = node.create_publisher(Float64, "/bench_ping", DATA_QOS)
-    executor = SingleThreadedExecutor(context=context)
+    if executor_kind == "lean":
+        from ..nodes._common import LeanExecutor
+        executor = LeanExecutor(context=context)
+    else:
+        executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     rtts = []
     status = "ok"
@@ -177,9 +186,9 @@ def main(args) -> int:
     figures["ping_pong"] = []
     try:
         import rclpy.experimental  # noqa: F401
-        kinds = ["single", "events"]
+        kinds = ["lean", "single", "events"]
     except ImportError:
-        kinds = ["single"]
+        kinds = ["lean", "single"]
     figures["events_executor_available"] = "events" in kinds
     for kind in kinds:
         print(f"bench graph: ping-pong, echo on {kind} executor ...", file=sys.stderr, flush=True)

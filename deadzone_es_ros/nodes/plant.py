@@ -81,12 +81,14 @@ class PlantNode(Node):
         obs = self.params["observers"]
         pubs = [(self.pub_measurement, 1 + obs), (self.pub_theta, 1 + obs)]
         if self.pub_clock is not None:
-            pubs.append((self.pub_clock, 2 + obs))
+            # controller's and seeker's TimeSource readers, the seeker's first-tick reader, observers
+            pubs.append((self.pub_clock, 3 + obs))
         wait_until_matched(self, pubs, self.params["match_timeout"])
         self.running = True
         if self.mode == "lockstep":
             self.publish_clock(0)
-            # /clock is best effort: repeat t_0 until u(0) arrives so a lost first tick cannot stall.
+            # Repeat t_0 until u(0) arrives: the match count cannot tell which /clock reader is
+            # which, so a reader matched just after this first tick must not stall the start.
             self._clock_timer = self.create_timer(0.2, lambda: self.publish_clock(0) if self.k == 0 else None)
         # Real time: the wall timer starts with the first u, so the loop is closed from step 0 on.
         self.get_logger().info(f"{self.mode} run of {self.steps} steps (Ts = {self.sample_time:g} s) started")

@@ -28,7 +28,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import rclpy  # noqa: E402
 from rclpy._rclpy_pybind11 import RCLError  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
                        ReliabilityPolicy)
@@ -37,6 +37,7 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from ..bag import (DATA_QOS, GRAPH_TOPICS, RECORDING_METADATA_NAME, BagError, BagWriter,  # noqa: E402
                    clock_stamp_ns, qos_profile, run_metadata_for, type_description_hash)
 from ..config import ConfigError, load_parameter_files  # noqa: E402
+from ._common import make_executor  # noqa: E402
 
 #: Reader history depth: deeper than the publishers' 100 (depth is local, not part of QoS
 #: matching), so a recorder that falls behind a fast lockstep run for a while loses nothing.
@@ -45,10 +46,9 @@ READER_DEPTH = 10000
 DATA_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=READER_DEPTH,
                                    reliability=ReliabilityPolicy.RELIABLE,
                                    durability=DurabilityPolicy.VOLATILE)
-#: /clock: best effort matches any clock publisher (rclpy's own clock subscription is best effort).
-CLOCK_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=READER_DEPTH,
-                                    reliability=ReliabilityPolicy.BEST_EFFORT,
-                                    durability=DurabilityPolicy.VOLATILE)
+#: /clock: RELIABLE like the plant's /clock writer (RELIABLE, KEEP_LAST 100), so every tick is
+#: recorded (recorded count = published count for every topic).
+CLOCK_SUBSCRIPTION_QOS = DATA_SUBSCRIPTION_QOS
 #: After SIGINT/SIGTERM: seconds spent taking already-queued messages (exit stays within 2 s).
 DRAIN_S = 1.2
 
@@ -184,7 +184,7 @@ class Recorder(Node):
         if digest.startswith("RIHS-1") or set(digest.partition("_")[2]) <= {"0"}:
             digest = type_description_hash(type_name)
         if not profiles:
-            profiles = [qos_profile(reliability="best_effort", depth=1) if topic == "/clock" else DATA_QOS]
+            profiles = [DATA_QOS]     # what the graph's publishers offer (/clock included)
         self.bag.add_topic(topic, type_name, profiles, digest)
 
     def on_message(self, topic: str, data: bytes, info: dict | None) -> None:
@@ -239,7 +239,7 @@ def spin_until_signalled(node: Recorder, drain_s: float = DRAIN_S, quiet_s: floa
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    executor = SingleThreadedExecutor(context=node.context)
+    executor = make_executor(node.context)
     executor.add_node(node)
     while not stop.is_set():
         executor.spin_once(timeout_sec=0.1)
