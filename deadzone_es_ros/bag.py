@@ -705,11 +705,11 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
         if len(values) < steps:          # /u or /delta not recorded: pad so shapes agree
             values = np.concatenate([values, np.full(steps - len(values), np.nan)])
         signals[name] = values
+    # wall_time_s: the wall-clock span of the /theta samples, the definition `deadzone-es run` uses.
     recording = reader.recording_metadata() or {}
-    first, last = recording.get("first_message_wall_ns"), recording.get("last_message_wall_ns")
-    wall = run.get("wall_time_s")
-    if wall is None and first is not None and last is not None:
-        wall = (last - first) / 1e9
+    theta_stats = (recording.get("topics") or {}).get("/theta") or {}
+    first, last = theta_stats.get("first_wall_ns"), theta_stats.get("last_wall_ns")
+    wall = (last - first) / 1e9 if first is not None and last is not None else None
     return RecordedRun(reader.path, signals, steps, config.sample_time, config.seeker.cost_window,
                        config.seeker.start_step, config.true_dead_zone, config.model, run.get("mode"), run,
                        wall, truncation)

@@ -107,17 +107,28 @@ class Observation:
     measurement_stamps_ns: np.ndarray            # header.stamp [ns] of each /measurement
     sequence_gaps: dict[str, int]
     last_clock_s: float | None
+    sim_receipts: dict[str, tuple[int, float, float]] = field(default_factory=dict)
+    # topic -> (messages received once /clock ran, sim time of the first, of the last) [lockstep]
+
+    def wall_time_s(self, topic: str = "/theta") -> float | None:
+        """Wall-clock span from the first to the last ``topic`` sample received (the run's
+        ``wall_time_s``; the recorder stores the same span of /theta in the bag)."""
+        times = self.receive_times.get(topic)
+        if times is None or len(times) < 2:
+            return None
+        return float(times[-1] - times[0])
 
     def series(self, name: str) -> np.ndarray:
         return self.values[name]
 
-    def rate_hz(self, topic: str, sim_span_s: float | None = None,
+    def rate_hz(self, topic: str, sim_time: bool = False,
                 window: tuple[float, float] | None = None) -> float | None:
-        """Messages per second: count / simulated span in lockstep, else over the wall receive span
-        (only the messages received inside ``window`` = (t0, t1) monotonic seconds, if given)."""
-        n = self.counts.get(topic, 0)
-        if sim_span_s:
-            return n / sim_span_s
+        """Messages per second over the receive span: in simulated time (``sim_time``: the
+        observer's /clock at each receipt, lockstep) or wall time (only the messages received
+        inside ``window`` = (t0, t1) monotonic seconds, if given)."""
+        if sim_time:
+            n, first, last = self.sim_receipts.get(topic, (0, 0.0, 0.0))
+            return (n - 1) / (last - first) if n >= 2 and last > first else None
         times = self.receive_times.get(topic)
         if times is not None and window is not None:
             times = times[(times >= window[0]) & (times <= window[1])]
@@ -156,6 +167,8 @@ class _Observer:
     """
 
     def __init__(self, domain_id: int, mode: str, qos_depth: int = 100000):
+        # This process joins DDS too: loopback discovery before rclpy is first imported.
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         import rclpy
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
@@ -181,6 +194,7 @@ class _Observer:
         self.gaps = {topic: 0 for topic in TOPICS}
         self._last_seq: dict[str, int] = {}
         self.last_clock_s = None
+        self.sim_receipts: dict[str, list] = {}      # topic -> [n, first sim s, last sim s]
         self.subscriptions = {}
         for topic, name in SERIES.items():
             self.subscriptions[topic] = self.node.create_subscription(
@@ -220,12 +234,22 @@ class _Observer:
         counts, times, last_seq, lock, now = self.counts, self.times[topic], self._last_seq, self.lock, time.monotonic
         append = kept.append
 
+        sim = self.sim_receipts
+
         def callback(data, info):
             seq = info.get("publication_sequence_number")
             with lock:
                 counts[topic] += 1
                 times.append(now())
                 append(decode(data))
+                clock = self.last_clock_s
+                if clock is not None:
+                    entry = sim.get(topic)
+                    if entry is None:
+                        sim[topic] = [1, clock, clock]
+                    else:
+                        entry[0] += 1
+                        entry[2] = clock
                 if seq:
                     last = last_seq.get(topic)
                     if last is not None and seq != last + 1:
@@ -280,7 +304,8 @@ class _Observer:
                 receive_times={t: np.asarray(v, dtype=float) for t, v in self.times.items()},
                 values={n: np.asarray(v, dtype=float) for n, v in self.values.items()},
                 measurement_stamps_ns=np.asarray(self.stamps, dtype=np.int64),
-                sequence_gaps=dict(self.gaps), last_clock_s=self.last_clock_s)
+                sequence_gaps=dict(self.gaps), last_clock_s=self.last_clock_s,
+                sim_receipts={t: tuple(v) for t, v in self.sim_receipts.items()})
 
     def close(self):
         try:

@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from deadzone_es_ros.config import load_config
 from deadzone_es_ros.simulation import simulate
 from deadzone_es_ros.summary import SUMMARY_KEYS
@@ -27,7 +29,8 @@ def test_run_verb_lockstep_summary_equals_simulate_and_reports_topic_rates(tmp_p
         if key != "wall_time_s":
             assert summary[key] == expected[key], key
     assert summary["mode"] == "lockstep"
-    assert summary["topics"]["/theta"] == {"count": 3000, "rate_hz": 100.0}
+    assert summary["topics"]["/theta"]["count"] == 3000
+    assert summary["topics"]["/theta"]["rate_hz"] == pytest.approx(100.0, rel=0.005)   # in simulated time
     assert summary["topics"]["/delta_hat"]["count"] == 3000
     assert (out / "run.png").stat().st_size > 10000
     assert "delta_hat =" in done.stderr                # progress lines on stderr

@@ -42,6 +42,7 @@ def test_stale_theta_freezes_delta_hat_and_adaptation_resumes_when_theta_returns
     g = graph(SEEKER, mode="realtime", nodes=("extremum_seeker",), observers=0)
     pub, msg_type = _publisher(g)
     _feed(g, pub, msg_type, 1.0)
+    g.observer.drain(quiet_s=0.1, timeout_s=2.0)      # the answers to the last θ are in
     before = g.observer.count("/delta_hat")
     held = g.observer.latest("delta_hat")
     time.sleep(0.5)                                   # > stale_periods (20) x Ts = 0.2 s of silence
@@ -51,7 +52,9 @@ def test_stale_theta_freezes_delta_hat_and_adaptation_resumes_when_theta_returns
     log = result.logs["extremum_seeker"]
     assert "adaptation frozen" in log and "adaptation resumed" in log
     after = result.observed.series("delta_hat")[before:]
-    assert len(after) > 50 and np.any(after != held)  # adapting again
+    window = SEEKER["extremum_seeker.cost_window"]
+    assert np.all(after[:window] == held)             # frozen until N fresh samples refilled the cost window
+    assert len(after) > 50 and np.any(after[window:] != held)  # then adapting again
 
 
 def test_enable_false_holds_delta_hat_with_delta_equal_and_reset_returns_to_initial(graph):

@@ -18,10 +18,10 @@ rclpy = pytest.importorskip("rclpy")
 from deadzone_es_ros.bag import GRAPH_TOPICS, BagReader  # noqa: E402
 from deadzone_es_ros.config import load_config  # noqa: E402
 
-from .paths import PHYSICAL, ROOT  # noqa: E402
+from .paths import PHYSICAL, ROOT, ros_domain  # noqa: E402
 
 BIN = os.path.dirname(sys.executable)
-GRAPH_DOMAIN, SIGNAL_DOMAIN, KILL_DOMAIN, LIVE_DOMAIN = 22, 25, 26, 28
+GRAPH_DOMAIN, SIGNAL_DOMAIN, KILL_DOMAIN, LIVE_DOMAIN = (ros_domain(k) for k in (22, 25, 26, 28))
 T_END = 5.0
 
 
@@ -142,7 +142,8 @@ def test_summarize_of_the_lockstep_bag_reproduces_the_run_summary(recorded_run, 
     config = load_config([PHYSICAL], **overrides)
     observed = result.observed                      # the run's own summary, from what the graph published
     expected = summarize_series(observed.series("theta"), observed.series("delta_hat"), observed.series("cost"),
-                                config.sample_time, config.seeker.cost_window, config.seeker.start_step, None)
+                                config.sample_time, config.seeker.cost_window, config.seeker.start_step,
+                                observed.wall_time_s("/theta"))
     expected.update(model=config.model, stopped_reason=None)
     out = tmp_path / "summary.json"
     proc = subprocess.run([os.path.join(BIN, "deadzone-es"), "summarize", str(bag), "--json", str(out)],
@@ -153,7 +154,8 @@ def test_summarize_of_the_lockstep_bag_reproduces_the_run_summary(recorded_run, 
     for key in expected:
         if key != "wall_time_s":
             assert got[key] == expected[key], key
-    assert got["wall_time_s"] > 0
+    # the same span (first to last /theta) seen by two processes: the recorder's and the run's receipts
+    assert got["wall_time_s"] == pytest.approx(expected["wall_time_s"], rel=0.05, abs=0.05)
 
 
 class FloatPublisher:

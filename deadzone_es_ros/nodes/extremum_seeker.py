@@ -46,6 +46,7 @@ class ExtremumSeekerNode(Node):
         self.ready = False
         self.started = False           # δ(0) published
         self.stale = False
+        self._refill = 0           # θ samples still to take (without adapting) after a stale gap
         self._last_theta_s = None
         self.last_cost = 0.0
         self.last_gradient = 0.0
@@ -102,10 +103,18 @@ class ExtremumSeekerNode(Node):
             return
         self._last_theta_s = time.monotonic()
         if self.stale:
+            # The cost window still holds samples from before the gap: adapt again only once
+            # N fresh samples have replaced them, so J and ξ describe the plant as it is now.
             self.stale = False
-            self.get_logger().info("/theta is back: adaptation resumed")
+            self._refill = self.seeker.config.cost_window
+            self.get_logger().info(f"/theta is back: adaptation resumes after {self._refill} fresh samples")
         if self.guard_theta.accept(msg.data):
-            out = self.seeker.step(np.array([msg.data]))
+            adapt = self._refill == 0
+            out = self.seeker.step(np.array([msg.data]), adapt=adapt)
+            if not adapt:
+                self._refill -= 1
+                if self._refill == 0:
+                    self.get_logger().info("adaptation resumed")
             delta, delta_hat = float(out.delta[0]), float(out.delta_hat[0])
             self.last_cost, self.last_gradient = float(out.cost[0]), float(out.gradient[0])
         else:

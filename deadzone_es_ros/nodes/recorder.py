@@ -214,7 +214,8 @@ class Recorder(Node):
         firsts = [s.first_wall_ns for s in self.stats.values() if s.first_wall_ns is not None]
         lasts = [s.last_wall_ns for s in self.stats.values() if s.last_wall_ns is not None]
         report = {topic: {"count": s.count, "max_gap_ms": round(s.max_gap_ns / 1e6, 3),
-                          "sequence_gaps": s.sequence_gaps} for topic, s in self.stats.items()}
+                          "sequence_gaps": s.sequence_gaps, "first_wall_ns": s.first_wall_ns,
+                          "last_wall_ns": s.last_wall_ns} for topic, s in self.stats.items()}
         self.bag.add_metadata(RECORDING_METADATA_NAME, {
             "topics": report,
             "first_message_wall_ns": min(firsts) if firsts else None,

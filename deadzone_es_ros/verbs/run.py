@@ -36,11 +36,12 @@ def _progress(graph) -> None:
           flush=True)
 
 
-def topic_rates(observed, mode: str, sim_span_s: float) -> dict:
-    """{topic: {count, rate_hz}}: rate per simulated second in lockstep, per wall second in real time."""
+def topic_rates(observed, mode: str) -> dict:
+    """{topic: {count, rate_hz}} as received: rate in simulated time (the observer's /clock at
+    each receipt) in lockstep, in wall time in real time."""
     out = {}
     for topic, count in sorted(observed.counts.items()):
-        rate = observed.rate_hz(topic, sim_span_s if mode == "lockstep" else None)
+        rate = observed.rate_hz(topic, sim_time=(mode == "lockstep"))
         out[topic] = {"count": int(count), "rate_hz": None if rate is None else round(float(rate), 3)}
     return out
 
@@ -67,6 +68,7 @@ def main(args) -> int:
     except KeyboardInterrupt:
         reason = "interrupted"
     finally:
+        _progress(graph)                 # the final state, also for runs shorter than one interval
         result = graph.stop()
     wall = time.monotonic() - started
     seen = result.observed
@@ -75,7 +77,7 @@ def main(args) -> int:
     if steps == 0:
         raise CliError(f"no complete step observed ({reason})\n{graph.log_tails()}")
     summary = summarize_series(theta[:steps], delta_hat[:steps], cost[:steps], config.sample_time,
-                               config.seeker.cost_window, config.seeker.start_step, result.wall_time_s)
+                               config.seeker.cost_window, config.seeker.start_step, seen.wall_time_s("/theta"))
     summary = {k: finite_or_none(v) for k, v in summary.items()}
     stopped = None
     if result.exit_codes.get("plant") == 3:
@@ -84,7 +86,7 @@ def main(args) -> int:
         stopped = reason
     failed = {n: c for n, c in result.exit_codes.items() if c not in (0, None) and not (n == "plant" and c == 3)}
     summary.update(model=config.model, mode=args.mode, stopped_reason=stopped,
-                   topics=topic_rates(seen, args.mode, steps * config.sample_time),
+                   topics=topic_rates(seen, args.mode),
                    exit_codes=result.exit_codes, log_dir=graph.log_dir, total_wall_time_s=round(wall, 3))
     if args.record:
         summary["bag"] = args.record
