@@ -7,10 +7,14 @@ import time
 import pytest
 
 
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_each_node_exits_0_within_2_s_on_signal_without_traceback(graph, signum):
-    g = graph({"simulation.t_end": 1000.0}, mode="lockstep")
-    g.run(sim_duration=2.0, timeout=30)
+def test_each_node_exits_0_within_2_s_on_signal_without_traceback(graph, signum, mode):
+    g = graph({"simulation.t_end": 1000.0}, mode=mode)
+    if mode == "lockstep":
+        g.run(sim_duration=2.0, timeout=30)
+    else:
+        g.run(wall_duration=2.0)
     for name, proc in g.processes.items():
         assert proc.poll() is None, f"{name} died early"
     took = {}

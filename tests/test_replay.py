@@ -123,8 +123,10 @@ def test_replay_republishes_the_same_messages_in_order_with_the_original_spacing
     arrivals = listener.times("/theta")
     skew = np.abs(arrivals - listener.times("/u"))
     assert np.median(skew) < 0.001 and np.percentile(skew, 95) < 0.5 * TS_NS / 1e9 / rate
-    expected_span = (STEPS - 1) * TS_NS / 1e9 / rate
-    assert arrivals[-1] - arrivals[0] == pytest.approx(expected_span, abs=0.05)
+    # span after the first few samples: the very first ones can wait for the reverse discovery
+    # handshake and then arrive in a burst, which is not replay timing
+    expected_span = (STEPS - 1 - 5) * TS_NS / 1e9 / rate
+    assert arrivals[-1] - arrivals[5] == pytest.approx(expected_span, abs=0.05)
     periods = np.diff(arrivals)
     assert np.median(periods) == pytest.approx(TS_NS / 1e9 / rate, abs=0.002)
     assert np.percentile(periods, 90) < 2 * TS_NS / 1e9 / rate    # a loaded host may stall a few steps

@@ -127,11 +127,24 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__("recorder")
+        from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+
         default_path = time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-        self.declare_parameter("bag_path", default_path)
-        self.declare_parameter("topics", list(GRAPH_TOPICS))
-        self.declare_parameter("run_metadata", "")
-        self.declare_parameter("flush_period", 0.5)
+        described = lambda text, **extra: ParameterDescriptor(description=text, read_only=True, **extra)  # noqa: E731
+        self.declare_parameter("bag_path", default_path, described(
+            "bag directory to create (rosbag2 layout: metadata.yaml + <dir>_0.mcap); must not exist"))
+        self.declare_parameter("topics", list(GRAPH_TOPICS), described(
+            f"topics to record, a subset of: {', '.join(GRAPH_TOPICS)}"))
+        self.declare_parameter("run_metadata", "", described(
+            "JSON object stored as the bag's 'deadzone_es_ros.run' metadata record"))
+        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+        try:
+            self.declare_parameter("flush_period", 0.5, described(
+                "seconds between chunk flushes: what a SIGKILL can lose at most",
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
+        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+            raise BagError(f"parameter 'flush_period': must be a number of seconds in [0.01, 60] ({exc})") from None
         bag_path = self.get_parameter("bag_path").value or default_path
         topics = list(self.get_parameter("topics").value or GRAPH_TOPICS)
         flush_period = float(self.get_parameter("flush_period").value)
