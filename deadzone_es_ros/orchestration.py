@@ -260,7 +260,13 @@ class _Observer:
     def _on_clock(self, data, info):
         with self.lock:
             self._register("/clock", info)
-            self.last_clock_s = _cdr_stamp_ns(data) * 1e-9
+            clock = self.last_clock_s = _cdr_stamp_ns(data) * 1e-9
+            entry = self.sim_receipts.get("/clock")
+            if entry is None:
+                self.sim_receipts["/clock"] = [1, clock, clock]
+            else:
+                entry[0] += 1
+                entry[2] = clock
 
     def count(self, topic: str) -> int:
         return self.counts[topic]
