@@ -541,6 +541,8 @@ class Graph:
             except subprocess.TimeoutExpired:
                 killed.append(name)
                 try:
+                    os.killpg(proc.pid, signal.SIGUSR1)     # faulthandler: its stacks go to its log
+                    time.sleep(0.5)
                     os.killpg(proc.pid, signal.SIGKILL)
                 except ProcessLookupError:
                     pass

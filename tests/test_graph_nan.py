@@ -10,6 +10,7 @@ def _inject(graph, topic, msg_type, make, count=5):
     deadline = time.monotonic() + 10
     while publisher.get_subscription_count() < 2 and time.monotonic() < deadline:   # node + observer
         time.sleep(0.05)
+    assert publisher.get_subscription_count() >= 2, f"injector on {topic} not matched within 10 s"
     for _ in range(count):
         publisher.publish(make())
         time.sleep(0.03)

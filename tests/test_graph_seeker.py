@@ -11,6 +11,7 @@ def _publisher(graph):
     deadline = time.monotonic() + 10
     while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
         time.sleep(0.05)
+    assert pub.get_subscription_count() >= 1, "test /theta publisher not matched within 10 s"
     return pub, Float64
 
 

@@ -8,4 +8,5 @@ def test_plant_exits_3_and_logs_when_the_tilt_limit_is_exceeded(graph):
     assert result.exit_codes["plant"] == 3
     assert "tilt limit exceeded" in result.logs["plant"]
     assert result.observed.counts["/theta"] == 1                  # θ(0) published before stopping
-    assert result.exit_codes["controller"] == 0 and result.exit_codes["extremum_seeker"] == 0
+    for name in ("controller", "extremum_seeker"):
+        assert result.exit_codes[name] == 0, f"{name} (killed: {result.killed}):\n{result.logs[name][-3000:]}"

@@ -67,7 +67,7 @@ def monitors():
     """Run every monitor command at once against one publisher; returns {name: CompletedProcess}."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(DOMAIN))
     commands = {
-        "list": ["list", "--wait", "3"],
+        "list": ["list", "--wait", "6"],
         "hz": ["hz", "/theta", "--duration", "6"],
         "hz_sim": ["hz", "/theta", "--use-sim-time", "--duration", "6"],
         "echo": ["echo", "/theta", "--count", "3", "--duration", "10"],

@@ -9,6 +9,7 @@ bad parameter).
 
 from __future__ import annotations
 
+import faulthandler
 import math
 import os
 import signal
@@ -391,6 +392,8 @@ def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") ->
     """
     status = 0
     node = None
+    # A stuck node can be asked for its stacks (the orchestrator does before it SIGKILLs one).
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     signal.signal(signal.SIGINT, signal.default_int_handler)     # rclpy.init chains its own handlers
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     rclpy.init(args=args)
