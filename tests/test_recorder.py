@@ -297,6 +297,9 @@ def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(reco
         while any(s.get_publisher_count() < 1 for s in subs.values()):   # both nodes up and matched
             assert time.monotonic() < deadline, "live nodes did not come up"
             executor.spin_once(timeout_sec=0.05)
+        while not got["/delta"]:          # the seeker's δ(0) is out: the controller can answer from step 0
+            assert time.monotonic() < deadline, "the live seeker published no δ(0)"
+            executor.spin_once(timeout_sec=0.05)
         player = subprocess.Popen([os.path.join(BIN, "deadzone-es"), "replay", str(bag), "--plant-outputs-only", "--rate", "1",
                                    "--wait-for-subscribers", "1"], env=env, stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True)
