@@ -22,13 +22,10 @@ import time
 
 import numpy as np
 
-DEFAULT_CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
-                              "config", "physical.yaml")
-
 
 def add_arguments(parser) -> None:
     parser.add_argument("--config", action="append", metavar="FILE",
-                        help=f"parameter file(s) (default {DEFAULT_CONFIG})")
+                        help="parameter file(s) (default: the package's config/physical.yaml)")
     parser.add_argument("--lockstep-t-end", type=float, default=60.0, metavar="S",
                         help="simulated seconds of the lockstep run (default 60)")
     parser.add_argument("--realtime-seconds", type=float, default=20.0, metavar="S",
@@ -174,9 +171,10 @@ def realtime_run(configs, seconds: float) -> dict:
 
 
 def main(args) -> int:
+    from ..config import default_config_path
     from ..orchestration import default_domain_id
 
-    configs = args.config or [DEFAULT_CONFIG]
+    configs = args.config or [default_config_path()]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(default_domain_id()))
     started = time.monotonic()
     figures: dict = {"domain_id": int(env["ROS_DOMAIN_ID"]), "cpus": os.cpu_count(),
