@@ -455,9 +455,16 @@ class Truncation:
         return f"truncated after {self.messages} messages ({self.reason})"
 
 
+def cdr_float64(data: bytes) -> float:
+    """``data`` of a serialized std_msgs/msg/Float64: 4-byte CDR encapsulation header (byte 1
+    says little/big endian), then the double."""
+    return struct.unpack_from("<d" if data[1] else ">d", data, 4)[0]
+
+
 def clock_stamp_ns(data: bytes) -> int:
-    """Time (ns) carried by a CDR rosgraph_msgs/msg/Clock (or any message starting with a Time)."""
-    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    """Time (ns) leading a serialized message: rosgraph_msgs/msg/Clock, or a header stamp
+    (sensor_msgs/msg/JointState)."""
+    sec, nanosec = struct.unpack_from("<iI" if data[1] else ">iI", data, 4)
     return sec * 1_000_000_000 + nanosec
 
 
@@ -634,9 +641,7 @@ def read_float_series(reader: BagReader, topics: Iterable[str]) -> dict[str, lis
     wanted = list(topics)
     series: dict[str, list[float]] = {topic: [] for topic in wanted}
     for message in reader.messages(wanted):
-        # CDR Float64: 4-byte encapsulation header, then the little/big-endian double at offset 4.
-        endian = "<" if message.data[1] == 1 else ">"
-        series[message.topic].append(struct.unpack_from(endian + "d", message.data, 4)[0])
+        series[message.topic].append(cdr_float64(message.data))
     return series
 
 
@@ -718,4 +723,4 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
 __all__ = ["RecordedRun", "load_recorded_run", "GRAPH_TOPICS", "PLANT_OUTPUT_TOPICS", "RUN_METADATA_NAME", "RECORDING_METADATA_NAME", "BagError",
            "BagWriter", "BagReader", "BagMessage", "TopicInfo", "Truncation", "DATA_QOS", "qos_profile",
            "dump_qos_profiles", "parse_qos_profiles", "message_definition", "type_description_hash",
-           "run_metadata_for", "git_revision", "clock_stamp_ns", "read_float_series"]
+           "run_metadata_for", "git_revision", "cdr_float64", "clock_stamp_ns", "read_float_series"]

@@ -25,26 +25,29 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
-from struct import unpack_from as _unpack_from
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from .bag import GRAPH_TOPICS, cdr_float64, clock_stamp_ns
 from .config import load_parameter_files
 
 NODES = ("plant", "controller", "extremum_seeker")
 
-#: topic -> (message type "pkg/msg/Name", publisher node, subscriber nodes of the graph)
-TOPICS: dict[str, tuple[str, str, tuple[str, ...]]] = {
-    "/clock": ("rosgraph_msgs/msg/Clock", "plant", ("controller", "extremum_seeker")),
-    "/measurement": ("sensor_msgs/msg/JointState", "plant", ("controller",)),
-    "/theta": ("std_msgs/msg/Float64", "plant", ("extremum_seeker",)),
-    "/u": ("std_msgs/msg/Float64", "controller", ("plant",)),
-    "/delta": ("std_msgs/msg/Float64", "extremum_seeker", ("controller",)),
-    "/delta_hat": ("std_msgs/msg/Float64", "extremum_seeker", ()),
-    "/cost": ("std_msgs/msg/Float64", "extremum_seeker", ()),
-    "/gradient": ("std_msgs/msg/Float64", "extremum_seeker", ()),
+#: topic -> (publisher node, subscriber nodes of the graph)
+_ENDPOINTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "/clock": ("plant", ("controller", "extremum_seeker")),
+    "/measurement": ("plant", ("controller",)),
+    "/theta": ("plant", ("extremum_seeker",)),
+    "/u": ("controller", ("plant",)),
+    "/delta": ("extremum_seeker", ("controller",)),
+    "/delta_hat": ("extremum_seeker", ()),
+    "/cost": ("extremum_seeker", ()),
+    "/gradient": ("extremum_seeker", ()),
 }
+#: topic -> (message type "pkg/msg/Name" from bag.GRAPH_TOPICS, publisher node, subscriber nodes)
+TOPICS: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    topic: (GRAPH_TOPICS[topic], publisher, subscribers) for topic, (publisher, subscribers) in _ENDPOINTS.items()}
 #: Float64 topic -> series name kept by the observer.
 SERIES = {"/theta": "theta", "/u": "u", "/delta": "delta", "/delta_hat": "delta_hat", "/cost": "cost",
           "/gradient": "gradient"}
@@ -147,17 +150,6 @@ class GraphResult:
     extra: dict = field(default_factory=dict)
 
 
-def _cdr_float64(data: bytes) -> float:
-    """std_msgs/msg/Float64 from its serialized CDR bytes (4-byte encapsulation header, then the double)."""
-    return _unpack_from("<d" if data[1] else ">d", data, 4)[0]
-
-
-def _cdr_stamp_ns(data: bytes) -> int:
-    """The leading builtin_interfaces/Time (JointState header.stamp, Clock.clock) in ns, from CDR bytes."""
-    sec, nanosec = _unpack_from("<iI" if data[1] else ">iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
-
-
 class _Observer:
     """In-process rclpy node subscribed to every graph topic (its own context and domain).
 
@@ -198,9 +190,9 @@ class _Observer:
         self.subscriptions = {}
         for topic, name in SERIES.items():
             self.subscriptions[topic] = self.node.create_subscription(
-                Float64, topic, self._callback(topic, self.values[name], _cdr_float64), deep, raw=True)
+                Float64, topic, self._callback(topic, self.values[name], cdr_float64), deep, raw=True)
         self.subscriptions["/measurement"] = self.node.create_subscription(
-            JointState, "/measurement", self._callback("/measurement", self.stamps, _cdr_stamp_ns), deep,
+            JointState, "/measurement", self._callback("/measurement", self.stamps, clock_stamp_ns), deep,
             raw=True)
         if mode == "lockstep":
             self.subscriptions["/clock"] = self.node.create_subscription(
@@ -260,7 +252,7 @@ class _Observer:
     def _on_clock(self, data, info):
         with self.lock:
             self._register("/clock", info)
-            clock = self.last_clock_s = _cdr_stamp_ns(data) * 1e-9
+            clock = self.last_clock_s = clock_stamp_ns(data) * 1e-9
             entry = self.sim_receipts.get("/clock")
             if entry is None:
                 self.sim_receipts["/clock"] = [1, clock, clock]

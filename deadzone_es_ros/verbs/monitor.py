@@ -19,7 +19,7 @@ import sys
 import time
 from collections import deque
 
-from ..bag import GRAPH_TOPICS
+from ..bag import GRAPH_TOPICS, cdr_float64, clock_stamp_ns
 from ..cli import CliError
 
 DISCOVERY_WAIT_S = 3.0
@@ -272,8 +272,6 @@ def render_dashboard(latest: dict, windows: dict, sim_time: float | None, elapse
 
 
 def run_dashboard(args) -> int:
-    import struct
-
     rclpy, node = _start("monitor_dashboard")
     try:
         windows = {topic: RateWindow(200) for topic in GRAPH_TOPICS}
@@ -283,10 +281,9 @@ def run_dashboard(args) -> int:
             def callback(data, topic=topic):
                 windows[topic].add(time.monotonic())
                 if topic == "/clock":
-                    sec, nsec = struct.unpack_from("<iI", data, 4)
-                    sim[0] = sec + nsec * 1e-9
+                    sim[0] = clock_stamp_ns(data) * 1e-9
                 elif GRAPH_TOPICS[topic] == "std_msgs/msg/Float64":
-                    latest[topic] = struct.unpack_from("<d", data, 4)[0]
+                    latest[topic] = cdr_float64(data)
             node.create_subscription(_message_class(type_name), topic, callback, _monitor_qos(), raw=True)
         start = time.monotonic()
         tty = sys.stdout.isatty()
