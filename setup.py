@@ -37,10 +37,10 @@ setup(
     entry_points={
         "console_scripts": [
             "deadzone-es = deadzone_es_ros.cli:main",
-            "plant = deadzone_es_ros.nodes.plant:main",
-            "controller = deadzone_es_ros.nodes.controller:main",
-            "extremum_seeker = deadzone_es_ros.nodes.extremum_seeker:main",
-            "recorder = deadzone_es_ros.nodes.recorder:main",
+            "plant = deadzone_es_ros.ros.entry:plant",
+            "controller = deadzone_es_ros.ros.entry:controller",
+            "extremum_seeker = deadzone_es_ros.ros.entry:extremum_seeker",
+            "recorder = deadzone_es_ros.ros.entry:recorder",
         ],
     },
 )

@@ -22,7 +22,7 @@ def graph(tmp_path):
     """Factory: ``graph(overrides, mode=..., nodes=..., ...)`` returns a started
     :class:`deadzone_es_ros.orchestration.Graph` on config/physical.yaml (logs in tmp_path);
     every graph is stopped at teardown, whatever the test did."""
-    from deadzone_es_ros.orchestration import Graph
+    from deadzone_es_ros.ros.orchestration.graph import Graph
 
     graphs = []
 

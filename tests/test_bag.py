@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import yaml
 
-from deadzone_es_ros.bag import (GRAPH_TOPICS, RECORDING_METADATA_NAME, ROSBAG2_METADATA_NAME, BagError,
+from deadzone_es_ros.io.bag import (GRAPH_TOPICS, RECORDING_METADATA_NAME, ROSBAG2_METADATA_NAME, BagError,
                                  BagReader, BagWriter, load_recorded_run, message_definition,
                                  read_float_series, run_metadata_for, type_description_hash)
-from deadzone_es_ros.config import load_config, load_parameter_files
-from deadzone_es_ros.simulation import simulate
+from deadzone_es_ros.io.parameter_files import load_config, load_parameter_files
+from deadzone_es_ros.core.simulation import simulate
 
 from .paths import PHYSICAL, ROOT
 
@@ -219,7 +219,7 @@ def simulated_bag(path, t_end=30.0, es_start=10.0, cut_fraction=None):
 
 
 def test_summary_from_a_bag_equals_the_summary_of_the_series_it_holds(tmp_path):
-    from deadzone_es_ros.verbs.simulate import run_summary
+    from deadzone_es_ros.cli.verbs.simulate import run_summary
 
     config, result = simulated_bag(tmp_path / "sim")
     expected = run_summary(result)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from deadzone_es_ros.dead_zone import dead_zone, dead_zone_inverse
+from deadzone_es_ros.core.dead_zone import dead_zone, dead_zone_inverse
 
 RNG = np.random.default_rng(20140808)
 SIGNALS = RNG.normal(0.0, 5.0, 10_000)

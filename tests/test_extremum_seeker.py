@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 
-from deadzone_es_ros.config import ExtremumSeekerConfig
-from deadzone_es_ros.extremum_seeker import ExtremumSeeker, MovingSum
+from deadzone_es_ros.core.config import ExtremumSeekerConfig
+from deadzone_es_ros.core.extremum_seeker import ExtremumSeeker
+from deadzone_es_ros.core.estimators import MovingSum
 
 
 def _config(**changes):
     base = dict(amplitude=0.25, period=40, gain=2.0, phase=3, cost_window=8, start_step=0,
                 delta_hat_initial=0.0, delta_hat_min=-10.0, delta_hat_max=10.0,
-                mopp_fill="continuous", stale_periods=5)
+                mopp_fill="continuous", stale_periods=5, estimator="mopp", sample_time=0.01)
     base.update(changes)
     return ExtremumSeekerConfig(**base)
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from deadzone_es_ros.config import load_config
-from deadzone_es_ros.simulation import simulate
+from deadzone_es_ros.io.parameter_files import load_config
+from deadzone_es_ros.core.simulation import simulate
 from tests.paths import PHYSICAL
 
 # ES from 200 s (physical.yaml); 260 s covers the start and more than three dither periods.

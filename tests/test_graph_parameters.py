@@ -4,7 +4,7 @@ import subprocess
 
 import pytest
 
-from deadzone_es_ros.orchestration import find_executable
+from deadzone_es_ros.ros.orchestration.graph import find_executable
 from tests.paths import PHYSICAL
 
 

@@ -6,10 +6,10 @@ import sys
 
 import pytest
 
-from deadzone_es_ros.config import load_config
-from deadzone_es_ros.simulation import simulate
-from deadzone_es_ros.summary import SUMMARY_KEYS
-from deadzone_es_ros.verbs.simulate import run_summary
+from deadzone_es_ros.io.parameter_files import load_config
+from deadzone_es_ros.core.simulation import simulate
+from deadzone_es_ros.core.summary import SUMMARY_KEYS
+from deadzone_es_ros.cli.verbs.simulate import run_summary
 from tests.paths import PHYSICAL
 
 

@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from deadzone_es_ros.config import load_parameter_files
-from deadzone_es_ros.lqg import LqgController, design_lqg
-from deadzone_es_ros.models import build_model
+from deadzone_es_ros.io.parameter_files import load_config
+from deadzone_es_ros.core.lqg import LqgController, design_lqg
+from deadzone_es_ros.core.loop import plant_model
 
 from .paths import CLMOESP, PHYSICAL
 
 
 def _design(paths):
-    model = build_model(load_parameter_files(paths))
+    model = plant_model(load_config(paths))
     return model, design_lqg(model, 1.0, 1.0, 1.0, 1e-4)
 
 

@@ -3,15 +3,16 @@
 import numpy as np
 import pytest
 
-from deadzone_es_ros.config import load_parameter_files
-from deadzone_es_ros.models import build_model, physical_continuous
+from deadzone_es_ros.core.loop import plant_model
+from deadzone_es_ros.core.models import physical_continuous
+from deadzone_es_ros.io.parameter_files import load_config
 
 from .paths import CLMOESP, PHYSICAL
 
 
 @pytest.fixture(scope="module")
 def params():
-    return load_parameter_files([PHYSICAL])
+    return load_config([PHYSICAL]).parameters
 
 
 def test_physical_continuous_model_reproduces_printed_Ac_and_Bc(params):
@@ -26,7 +27,7 @@ def test_physical_continuous_model_reproduces_printed_Ac_and_Bc(params):
 
 
 def test_physical_discrete_model_reproduces_printed_zoh_matrices(params):
-    model = build_model(params)
+    model = plant_model(load_config([], **params))
     printed_A = np.array([[1, 0, 0.01, 0], [-0.02, 1, -0.0001, 0.01], [1.04, 0, 1, 0], [-3.42, 0, -0.02, 1]])
     printed_B = np.array([0.002, -0.01, 0.38, -2.32])
     np.testing.assert_allclose(model.A, printed_A, atol=6e-3)
@@ -38,12 +39,12 @@ def test_physical_discrete_model_reproduces_printed_zoh_matrices(params):
 
 
 def test_physical_model_is_open_loop_unstable(params):
-    assert np.max(np.abs(np.linalg.eigvals(build_model(params).A))) > 1.0
+    assert np.max(np.abs(np.linalg.eigvals(plant_model(load_config([], **params)).A))) > 1.0
 
 
 def test_clmoesp_model_is_the_printed_five_state_model_with_feedthrough():
-    params = load_parameter_files([PHYSICAL, CLMOESP])
-    model = build_model(params)
+    params = load_config([PHYSICAL, CLMOESP]).parameters
+    model = plant_model(load_config([], **params))
     assert model.n_states == 5 and model.has_feedthrough
     assert model.A[0, 0] == 1.0033 and model.A[4, 4] == 0.9341
     np.testing.assert_array_equal(model.D, [-0.0108, 0.0401])

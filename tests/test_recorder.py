@@ -15,8 +15,8 @@ import yaml
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 rclpy = pytest.importorskip("rclpy")
 
-from deadzone_es_ros.bag import GRAPH_TOPICS, BagReader  # noqa: E402
-from deadzone_es_ros.config import load_config  # noqa: E402
+from deadzone_es_ros.io.bag import GRAPH_TOPICS, BagReader  # noqa: E402
+from deadzone_es_ros.io.parameter_files import load_config  # noqa: E402
 
 from .paths import PHYSICAL, ROOT, ros_domain  # noqa: E402
 
@@ -34,7 +34,7 @@ def ros_env(domain):
 @pytest.fixture(scope="module")
 def recorded_run(tmp_path_factory):
     """One lockstep run of plant, controller and extremum_seeker, recorded by the recorder."""
-    from deadzone_es_ros.orchestration import Graph
+    from deadzone_es_ros.ros.orchestration.graph import Graph
 
     bag = tmp_path_factory.mktemp("rec") / "lockstep_bag"
     overrides = {"simulation.t_end": T_END, "extremum_seeker.start_time": 1.0}
@@ -136,7 +136,7 @@ def test_lockstep_metadata_yaml_agrees_with_the_file_and_run_metadata_is_present
 
 
 def test_summarize_of_the_lockstep_bag_reproduces_the_run_summary(recorded_run, tmp_path):
-    from deadzone_es_ros.summary import summarize_series
+    from deadzone_es_ros.core.summary import summarize_series
 
     bag, result, overrides = recorded_run
     config = load_config([PHYSICAL], **overrides)
@@ -144,7 +144,7 @@ def test_summarize_of_the_lockstep_bag_reproduces_the_run_summary(recorded_run, 
     expected = summarize_series(observed.series("theta"), observed.series("delta_hat"), observed.series("cost"),
                                 config.sample_time, config.seeker.cost_window, config.seeker.start_step,
                                 observed.wall_time_s("/theta"))
-    expected.update(model=config.model, stopped_reason=None)
+    expected.update(model=config.plant.model, stopped_reason=None)
     out = tmp_path / "summary.json"
     proc = subprocess.run([os.path.join(BIN, "deadzone-es"), "summarize", str(bag), "--json", str(out)],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)

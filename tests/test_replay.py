@@ -12,7 +12,7 @@ import pytest
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 rclpy = pytest.importorskip("rclpy")
 
-from deadzone_es_ros.bag import GRAPH_TOPICS, BagWriter  # noqa: E402
+from deadzone_es_ros.io.bag import GRAPH_TOPICS, BagWriter  # noqa: E402
 
 from .paths import ROOT, ros_domain  # noqa: E402
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from deadzone_es_ros.config import load_config
-from deadzone_es_ros.simulation import simulate, simulate_batch, static_cost_map
+from deadzone_es_ros.io.parameter_files import load_config
+from deadzone_es_ros.core.simulation import simulate, simulate_batch, static_cost_map
 
 from .paths import CLMOESP, PHYSICAL
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -46,7 +45,9 @@ def echo_main(executor_kind: str) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from std_msgs.msg import Float64
 
-    from ..nodes._common import DATA_QOS
+    from ..ros.qos import qos_profile
+    from ..core.topology import DATA_QOS as _DATA
+    DATA_QOS = qos_profile(_DATA)
 
     rclpy.init()
     node = rclpy.create_node("bench_echo", start_parameter_services=False)
@@ -56,7 +57,7 @@ def echo_main(executor_kind: str) -> int:
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
     elif executor_kind == "lean":
-        from ..nodes._common import LeanExecutor
+        from ..ros.executor import LeanExecutor
         executor = LeanExecutor()
     else:
         executor = SingleThreadedExecutor()
@@ -79,7 +80,9 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Float64
 
-    from ..nodes._common import DATA_QOS
+    from ..ros.qos import qos_profile
+    from ..core.topology import DATA_QOS as _DATA
+    DATA_QOS = qos_profile(_DATA)
 
     child = subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.graph", "--echo", executor_kind],
                              env=env, start_new_session=True, stdout=subprocess.DEVNULL,
@@ -91,7 +94,7 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
     node.create_subscription(Float64, "/bench_pong", lambda m: got.append(m.data), DATA_QOS)
     pub = node.create_publisher(Float64, "/bench_ping", DATA_QOS)
     if executor_kind == "lean":
-        from ..nodes._common import LeanExecutor
+        from ..ros.executor import LeanExecutor
         executor = LeanExecutor(context=context)
     else:
         executor = SingleThreadedExecutor(context=context)
@@ -137,7 +140,7 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
 
 # -- graph runs ----------------------------------------------------------------------------------
 def lockstep_run(configs, t_end: float) -> dict:
-    from ..orchestration import Graph
+    from ..ros.orchestration.graph import Graph
 
     with Graph(configs, {"simulation.t_end": t_end}, mode="lockstep") as graph:
         reason = graph.run(timeout=max(120.0, 10 * t_end))
@@ -152,7 +155,7 @@ def lockstep_run(configs, t_end: float) -> dict:
 
 
 def realtime_run(configs, seconds: float) -> dict:
-    from ..orchestration import Graph
+    from ..ros.orchestration.graph import Graph
 
     with Graph(configs, {"simulation.t_end": 10 * seconds + 100}, mode="realtime") as graph:
         reason = graph.run(wall_duration=seconds)
@@ -160,8 +163,7 @@ def realtime_run(configs, seconds: float) -> dict:
     ts = graph.sample_time
     periods = np.diff(result.observed.receive_times["/theta"])
     jitter = np.abs(periods - ts)
-    match = re.search(r"realtime statistics: (\{.*\})", result.logs.get("plant", ""))
-    plant = json.loads(match.group(1)) if match else {}
+    plant = result.reports.get("plant", {})
     latency = plant.get("control_latency_us", {})
     return {"reason": reason, "theta_messages": int(result.observed.counts["/theta"]),
             "theta_rate_hz": result.observed.rate_hz("/theta"),
@@ -171,8 +173,8 @@ def realtime_run(configs, seconds: float) -> dict:
 
 
 def main(args) -> int:
-    from ..config import default_config_path
-    from ..orchestration import default_domain_id
+    from ..io.parameter_files import default_config_path
+    from ..ros.orchestration.graph import default_domain_id
 
     configs = args.config or [default_config_path()]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(default_domain_id()))
@@ -198,7 +200,7 @@ def main(args) -> int:
     figures["bench_wall_s"] = time.monotonic() - started
     _print(figures)
     if args.json:
-        from ..verbs._common import write_json
+        from ..cli.verbs._common import write_json
         write_json(args.json, figures)
     return 0
 

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ..config import default_config_path, load_config
+from ..io.parameter_files import default_config_path, load_config
 
 
 def add_arguments(parser) -> None:
@@ -33,7 +33,7 @@ def _best(fn, repeat: int) -> float:
 
 
 def main(args) -> int:
-    from ..simulation import simulate, simulate_batch   # here, so building the CLI parser stays light
+    from ..core.simulation import simulate, simulate_batch   # here, so building the CLI parser stays light
 
     paths = args.config or [default_config_path()]
     config = load_config(paths, **{"simulation.t_end": args.t_end})
@@ -51,7 +51,7 @@ def main(args) -> int:
         "batch_steps_per_s": args.batch * steps / batch_s,
         "batch_speedup_per_step": (args.batch * steps / batch_s) / (steps / single_s),
     }
-    print(f"offline simulator, {config.model} model, {steps} steps per run (best of {args.repeat})")
+    print(f"offline simulator, {config.plant.model} model, {steps} steps per run (best of {args.repeat})")
     print(f"  one run       : {single_s:8.3f} s  {figures['single_steps_per_s']:12,.0f} steps/s"
           f"  ({figures['single_x_real_time']:,.0f}x real time)")
     print(f"  batch of {args.batch:<4d}: {batch_s:8.3f} s  {figures['batch_steps_per_s']:12,.0f} steps/s"

@@ -1,0 +1,50 @@
+"""``deadzone-es``: small composable verbs over the core (argument glue only).
+
+Each verb is a module of :mod:`deadzone_es_ros.cli.verbs` with a one-line ``HELP``,
+``add_arguments(parser)`` and ``main(args) -> int``; :data:`VERBS` lists them. Verb modules
+import only argument glue at module level; the heavy imports (python-control, rclpy,
+matplotlib) happen inside ``main``, so building the parser is cheap and ``simulate`` never
+imports rclpy. Errors a verb raises as :class:`CliError` or ``ConfigError`` become one line
+on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import CliError, ConfigError
+from .verbs import (bench, monitor, params, plot, replay, reproduce, run, simulate,  # noqa: F401
+                    summarize)
+
+#: verb name -> module, in the order ``deadzone-es --help`` lists them.
+VERBS = {module.__name__.rsplit(".", 1)[1]: module
+         for module in (simulate, run, params, reproduce, bench, replay, monitor, plot, summarize)}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="deadzone-es", description="Dead-zone compensation by discrete-time extremum seeking.")
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    sub.required = True
+    for name, module in VERBS.items():
+        verb = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        module.add_arguments(verb)
+        verb.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._module.main(args) or 0)
+    except (ConfigError, CliError) as exc:
+        print(f"deadzone-es {args.verb}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"deadzone-es {args.verb}: interrupted", file=sys.stderr)
+        return 130
+
+
+__all__ = ["CliError", "VERBS", "build_parser", "main"]

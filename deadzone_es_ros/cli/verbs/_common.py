@@ -1,0 +1,59 @@
+"""Argument glue shared by the verbs that run an experiment (``simulate``, ``run``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+from ...core.config import ExperimentConfig
+from ...core.models import MODELS
+from ...io.parameter_files import load_config, load_parameter_files
+
+#: command-line flag -> parameter name (flags override the configuration files).
+OVERRIDE_FLAGS = {
+    "model": "plant.model",
+    "t_end": "simulation.t_end",
+    "es_start": "extremum_seeker.start_time",
+    "delta_hat0": "extremum_seeker.delta_hat_initial",
+    "K": "extremum_seeker.gain",
+}
+
+
+def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", action="append", default=[], metavar="FILE",
+                        help="ROS 2 parameter file; repeat to overlay (later files win); without one, "
+                             "every parameter has its default (deadzone-es params)")
+    parser.add_argument("--model", choices=tuple(MODELS), help="override 'plant.model'")
+    parser.add_argument("--t-end", type=float, metavar="S", help="run length [s]")
+    parser.add_argument("--es-start", type=float, metavar="S",
+                        help="ES on at this time [s]; -1 keeps delta_hat fixed at --delta-hat0")
+    parser.add_argument("--delta-hat0", type=float, metavar="X", help="initial delta_hat")
+    parser.add_argument("--K", type=float, metavar="X", help="integrator gain K")
+    parser.add_argument("--json", metavar="FILE", help="write the JSON summary here")
+
+
+def overrides_from_args(args: argparse.Namespace) -> dict:
+    """Parameter overrides ({dotted name: value}) given on the command line."""
+    return {param: getattr(args, flag) for flag, param in OVERRIDE_FLAGS.items()
+            if getattr(args, flag, None) is not None}
+
+
+def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
+    return load_config(args.config, **overrides_from_args(args))
+
+
+def raw_parameters(args: argparse.Namespace) -> dict:
+    params = load_parameter_files(args.config)
+    params.update(overrides_from_args(args))
+    return params
+
+
+def write_json(path: str | None, payload: dict) -> None:
+    if not path:
+        return
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    with open(path, "w", encoding="utf-8") as handle:
+        json.dump(payload, handle, indent=2, sort_keys=True)
+        handle.write("\n")

@@ -1,0 +1,27 @@
+"""``deadzone-es bench offline|graph``: simulator throughput, node-graph timing (one run each)."""
+
+
+from __future__ import annotations
+
+HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing"
+
+from ...benchmarks import graph, offline
+
+#: benchmark name -> (module, help); each module imports rclpy or the simulator only in main().
+BENCHMARKS = {
+    "offline": (offline, "offline simulator throughput (single and batched runs)"),
+    "graph": (graph, "3-node graph: lockstep steps/s, ping-pong RTT floor, real-time jitter and latency"),
+}
+
+
+def add_arguments(parser) -> None:
+    sub = parser.add_subparsers(dest="benchmark", metavar="BENCHMARK")
+    sub.required = True
+    for name, (module, help_text) in BENCHMARKS.items():
+        bench = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(bench)
+        bench.set_defaults(_bench_module=module)
+
+
+def main(args) -> int:
+    return int(args._bench_module.main(args) or 0)

@@ -1,0 +1,308 @@
+"""``deadzone-es monitor list|hz|echo|dashboard``: look at a running graph without the ros2 CLI.
+
+* ``list`` — every topic with its types and publisher/subscriber counts (after discovery).
+* ``hz TOPIC...`` — mean/min/max/std of the period over the last ``--window`` messages,
+  printed every second like ``ros2 topic hz`` (``--use-sim-time``: periods in /clock time).
+* ``echo TOPIC`` — print decoded messages (``--count N`` stops after N).
+* ``dashboard`` — a live terminal view of θ, u, δ̂, J and every graph topic's rate.
+
+The monitor subscribes best effort, so it never slows a publisher down; its subscriptions do
+count as matched subscribers (give the graph ``observers`` ≥ 1 for lockstep). Ctrl-C or
+``--duration`` ends it (exit 0). ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST.
+"""
+
+
+from __future__ import annotations
+
+HELP = "list / hz / echo / dashboard for a running graph (no ros2 CLI needed)"
+
+import math
+import os
+import sys
+import time
+from collections import deque
+
+from ...io.bag import GRAPH_TOPICS
+from ...io.cdr import cdr_float64, clock_stamp_ns
+from ..errors import CliError
+
+DISCOVERY_WAIT_S = 3.0
+
+
+def ensure_localhost_discovery() -> None:
+    """Keep discovery on this host unless the caller chose otherwise (set before rclpy loads)."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+def add_arguments(parser) -> None:
+    sub = parser.add_subparsers(dest="monitor_command", metavar="COMMAND")
+    sub.required = True
+    p_list = sub.add_parser("list", help="topics, types, publisher and subscriber counts")
+    p_list.add_argument("--wait", type=float, default=DISCOVERY_WAIT_S, metavar="S",
+                        help=f"discovery time before listing (default {DISCOVERY_WAIT_S:g} s)")
+    p_hz = sub.add_parser("hz", help="message rate of topics (like ros2 topic hz)")
+    p_hz.add_argument("topics", nargs="+", metavar="TOPIC")
+    p_hz.add_argument("--window", type=int, default=10000, metavar="N", help="periods averaged (default 10000)")
+    p_hz.add_argument("--use-sim-time", action="store_true", help="measure periods in /clock time")
+    p_hz.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p_echo = sub.add_parser("echo", help="print the messages of a topic")
+    p_echo.add_argument("topic", metavar="TOPIC")
+    p_echo.add_argument("--count", type=int, metavar="N", help="stop after N messages")
+    p_echo.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p_dash = sub.add_parser("dashboard", help="live view of θ, u, δ̂, J and topic rates")
+    p_dash.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p_dash.add_argument("--refresh", type=float, default=0.5, metavar="S", help="redraw period (default 0.5 s)")
+
+
+# ----------------------------------------------------------------------------------------------
+# ROS-free pieces
+# ----------------------------------------------------------------------------------------------
+
+class RateWindow:
+    """Arrival times of one topic; period statistics over the last ``window`` periods."""
+
+    def __init__(self, window: int):
+        self.times: deque[float] = deque(maxlen=window + 1)
+        self.count = 0
+
+    def add(self, t: float) -> None:
+        self.times.append(t)
+        self.count += 1
+
+    def stats(self) -> dict | None:
+        """mean rate [Hz], min/max/std of the period [s], periods in the window; None if < 2 samples."""
+        if len(self.times) < 2:
+            return None
+        t = list(self.times)
+        periods = [b - a for a, b in zip(t, t[1:])]
+        mean = sum(periods) / len(periods)
+        std = math.sqrt(sum((p - mean) ** 2 for p in periods) / len(periods))
+        return {"rate": 1.0 / mean if mean > 0 else math.inf, "min": min(periods), "max": max(periods),
+                "std": std, "window": len(periods)}
+
+
+def format_hz(topic: str, stats: dict | None) -> str:
+    if stats is None:
+        return f"{topic}: no new messages"
+    return (f"{topic}: average rate: {stats['rate']:.3f}\n"
+            f"\tmin: {stats['min']:.6f}s max: {stats['max']:.6f}s std dev: {stats['std']:.6f}s "
+            f"window: {stats['window']}")
+
+
+def format_message(message, indent: str = "") -> str:
+    """YAML-like text of a ROS message (nested messages and arrays included)."""
+    lines = []
+    fields = message.get_fields_and_field_types() if hasattr(message, "get_fields_and_field_types") else None
+    if fields is None:
+        return f"{indent}{message!r}"
+    for name in fields:
+        value = getattr(message, name)
+        if hasattr(value, "get_fields_and_field_types"):
+            lines.append(f"{indent}{name}:")
+            lines.append(format_message(value, indent + "  "))
+        elif isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+            items = value.tolist() if hasattr(value, "tolist") else list(value)
+            lines.append(f"{indent}{name}: {items!r}")
+        else:
+            lines.append(f"{indent}{name}: {value!r}")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# ROS side
+# ----------------------------------------------------------------------------------------------
+
+def _start(node_name: str):
+    ensure_localhost_discovery()
+    import rclpy
+
+    rclpy.init()
+    return rclpy, rclpy.create_node(node_name, start_parameter_services=False)
+
+
+def _message_class(type_name: str):
+    import importlib
+
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def _monitor_qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _topic_type(node, topic: str) -> str:
+    """The topic's type: from the graph table, else discovered (deadline DISCOVERY_WAIT_S)."""
+    if topic in GRAPH_TOPICS:
+        return GRAPH_TOPICS[topic]
+    deadline = time.monotonic() + DISCOVERY_WAIT_S
+    while time.monotonic() < deadline:
+        for name, types in node.get_topic_names_and_types():
+            if name == topic and types:
+                return types[0]
+        time.sleep(0.1)
+    raise CliError(f"topic '{topic}' not found: not a graph topic and nobody publishes it")
+
+
+def _spin_until(rclpy, node, stop_at: float | None, tick, tick_period: float) -> None:
+    from rclpy.executors import ExternalShutdownException
+
+    next_tick = time.monotonic() + tick_period
+    try:
+        while rclpy.ok(context=node.context):
+            now = time.monotonic()
+            if stop_at is not None and now >= stop_at:
+                break
+            rclpy.spin_once(node, timeout_sec=max(0.0, min(next_tick - now, 0.05)))
+            if time.monotonic() >= next_tick:
+                next_tick += tick_period
+                if tick() is False:
+                    break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
+def _finish(rclpy, node) -> None:
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def run_list(args) -> int:
+    rclpy, node = _start("monitor_list")
+    try:
+        deadline = time.monotonic() + max(args.wait, 0.0)
+        while time.monotonic() < deadline and rclpy.ok(context=node.context):
+            time.sleep(0.05)
+        rows = []
+        for name, types in sorted(node.get_topic_names_and_types()):
+            pubs = node.count_publishers(name)
+            subs = node.count_subscribers(name)
+            rows.append((name, ", ".join(types), pubs, subs))
+        width = max([len(r[0]) for r in rows] + [5])
+        twidth = max([len(r[1]) for r in rows] + [4])
+        print(f"{'topic':<{width}}  {'type':<{twidth}}  pubs  subs")
+        for name, types, pubs, subs in rows:
+            print(f"{name:<{width}}  {types:<{twidth}}  {pubs:>4}  {subs:>4}")
+    finally:
+        _finish(rclpy, node)
+    return 0
+
+
+class _SimClock:
+    """Latest /clock value (s), from our own /clock subscription."""
+
+    def __init__(self):
+        self.now = None
+
+    def on_clock(self, msg) -> None:
+        self.now = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+
+def run_hz(args) -> int:
+    if args.window < 1:
+        raise CliError(f"--window must be >= 1, got {args.window}")
+    rclpy, node = _start("monitor_hz")
+    try:
+        windows = {topic: RateWindow(args.window) for topic in args.topics}
+        sim = _SimClock()
+        if args.use_sim_time:
+            node.create_subscription(_message_class(GRAPH_TOPICS["/clock"]), "/clock", sim.on_clock, _monitor_qos())
+
+        def stamp() -> float | None:
+            return sim.now if args.use_sim_time else time.monotonic()
+
+        for topic in args.topics:
+            def callback(_data, topic=topic):
+                t = stamp()
+                if t is not None:
+                    windows[topic].add(t)
+            node.create_subscription(_message_class(_topic_type(node, topic)), topic, callback, _monitor_qos(),
+                                     raw=True)
+        seen = {topic: 0 for topic in args.topics}
+
+        def report():
+            for topic, window in windows.items():
+                print(format_hz(topic, window.stats() if window.count != seen[topic] else None), flush=True)
+                seen[topic] = window.count
+
+        stop_at = time.monotonic() + args.duration if args.duration else None
+        _spin_until(rclpy, node, stop_at, report, 1.0)
+    finally:
+        _finish(rclpy, node)
+    return 0
+
+
+def run_echo(args) -> int:
+    rclpy, node = _start("monitor_echo")
+    try:
+        received = [0]
+        limit = args.count
+
+        def callback(msg):
+            if limit is not None and received[0] >= limit:
+                return
+            received[0] += 1
+            print(format_message(msg) + "\n---", flush=True)
+
+        node.create_subscription(_message_class(_topic_type(node, args.topic)), args.topic, callback, _monitor_qos())
+        stop_at = time.monotonic() + args.duration if args.duration else None
+        _spin_until(rclpy, node, stop_at, lambda: not (limit is not None and received[0] >= limit), 0.05)
+    finally:
+        _finish(rclpy, node)
+    return 0
+
+
+DASHBOARD_VALUES = (("/theta", "θ [rad]"), ("/u", "u [A]"), ("/delta_hat", "δ̂"), ("/cost", "J"),
+                    ("/gradient", "ξ"))
+
+
+def render_dashboard(latest: dict, windows: dict, sim_time: float | None, elapsed: float) -> str:
+    lines = [f"deadzone_es_ros dashboard   wall {elapsed:7.1f} s   sim time "
+             + (f"{sim_time:9.3f} s" if sim_time is not None else "     —   "), ""]
+    for topic, label in DASHBOARD_VALUES:
+        value = latest.get(topic)
+        lines.append(f"  {label:<8} {value:+.6g}" if value is not None else f"  {label:<8} —")
+    lines += ["", f"  {'topic':<13} {'count':>8} {'rate [Hz]':>10} {'max period [ms]':>16}"]
+    for topic, window in windows.items():
+        stats = window.stats()
+        rate = f"{stats['rate']:10.1f}" if stats else f"{'—':>10}"
+        worst = f"{stats['max'] * 1e3:16.1f}" if stats else f"{'—':>16}"
+        lines.append(f"  {topic:<13} {window.count:>8} {rate} {worst}")
+    lines.append("\n  Ctrl-C to quit")
+    return "\n".join(lines)
+
+
+def run_dashboard(args) -> int:
+    rclpy, node = _start("monitor_dashboard")
+    try:
+        windows = {topic: RateWindow(200) for topic in GRAPH_TOPICS}
+        latest: dict[str, float] = {}
+        sim = [None]
+        for topic, type_name in GRAPH_TOPICS.items():
+            def callback(data, topic=topic):
+                windows[topic].add(time.monotonic())
+                if topic == "/clock":
+                    sim[0] = clock_stamp_ns(data) * 1e-9
+                elif GRAPH_TOPICS[topic] == "std_msgs/msg/Float64":
+                    latest[topic] = cdr_float64(data)
+            node.create_subscription(_message_class(type_name), topic, callback, _monitor_qos(), raw=True)
+        start = time.monotonic()
+        tty = sys.stdout.isatty()
+
+        def redraw():
+            text = render_dashboard(latest, windows, sim[0], time.monotonic() - start)
+            sys.stdout.write(("\x1b[H\x1b[2J" if tty else "") + text + "\n")
+            sys.stdout.flush()
+
+        stop_at = time.monotonic() + args.duration if args.duration else None
+        _spin_until(rclpy, node, stop_at, redraw, args.refresh)
+    finally:
+        _finish(rclpy, node)
+    return 0
+
+
+def main(args) -> int:
+    return {"list": run_list, "hz": run_hz, "echo": run_echo, "dashboard": run_dashboard}[args.monitor_command](args)

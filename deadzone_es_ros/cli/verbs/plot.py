@@ -1,0 +1,47 @@
+"""``deadzone-es plot BAG``: Fig 4.5 / 4.7-style panels (δ̂, θ, J, ξ) from a recorded run.
+
+A truncated bag: the readable prefix is plotted, one line says so, and the exit status is 1.
+"""
+
+
+from __future__ import annotations
+
+HELP = "draw Fig 4.5-style panels from a bag"
+
+import os
+import sys
+
+from ...io.bag import BagError, load_recorded_run
+from ..errors import CliError
+from ...io.plotting import plot_run
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("bag", metavar="BAG", help="bag directory (or its .mcap file)")
+    parser.add_argument("--out", metavar="PNG", help="output image (default: <bag>.png next to the bag)")
+
+
+def main(args) -> int:
+    try:
+        run = load_recorded_run(args.bag)
+    except BagError as exc:
+        raise CliError(str(exc)) from None
+    out = args.out or os.path.normpath(str(run.bag)).removesuffix(".mcap") + ".png"
+    directory = os.path.dirname(os.path.abspath(out))
+    os.makedirs(directory, exist_ok=True)
+    es_start = run.es_start_step * run.sample_time if run.es_start_step >= 0 else None
+    title = f"{run.model} model, {run.mode or '?'} run, true δ = {run.true_dead_zone:g}"
+    if run.truncation:
+        title += " (truncated)"
+    try:
+        plot_run(run.time, run["delta_hat"], run["theta"], run["cost"], run["gradient"], out, title=title,
+                 true_dead_zone=run.true_dead_zone, es_start_s=es_start)
+    except OSError as exc:
+        raise CliError(f"cannot write '{out}': {exc.strerror or exc}") from None
+    print(out)
+    if run.truncation:
+        print(f"deadzone-es plot: error: bag '{args.bag}' is {run.truncation}; "
+              f"plotted only the readable {run.steps} steps ({run.steps * run.sample_time:g} s) to {out}",
+              file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,52 @@
+"""``deadzone-es simulate``: the closed loop offline, with series, PNG and JSON summary."""
+
+
+from __future__ import annotations
+
+HELP = "run the closed loop offline (no ROS) and write series, PNG and JSON summary"
+
+import json
+import os
+
+import numpy as np
+
+from ...core.summary import run_summary
+from ...core.topology import RUN_SERIES
+from ._common import add_experiment_arguments, experiment_from_args, write_json
+
+
+def add_arguments(parser) -> None:
+    add_experiment_arguments(parser)
+    parser.add_argument("--out", metavar="DIR", help="write series.csv and run.png into DIR")
+
+
+def write_series(path: str, result) -> None:
+    """``series.csv``: a header ``t,<series of the topology table>`` and one row per step."""
+    table = np.column_stack([result.time] + [result[name] for name in RUN_SERIES])
+    np.savetxt(path, table, delimiter=",", header="t," + ",".join(RUN_SERIES), comments="", fmt="%.17g")
+
+
+def main(args) -> int:
+    from ...io.plotting import plot_run        # imported here: `deadzone-es --help` stays fast
+    from ...core.simulation import simulate
+
+    config = experiment_from_args(args)
+    result = simulate(config)
+    summary = run_summary(result.signals, config, result.wall_time_s, result.stopped_reason)
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        write_series(os.path.join(args.out, "series.csv"), result)
+        start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
+        png = plot_run(result.time, result["delta_hat"], result["theta"], result["cost"], result["gradient"],
+                       os.path.join(args.out, "run.png"),
+                       title=f"{config.plant.model} model, true δ = {config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
+                       true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
+        summary["png"] = png
+        summary["series"] = os.path.join(args.out, "series.csv")
+        write_json(os.path.join(args.out, "summary.json"), summary)
+    write_json(args.json, summary)
+    print(json.dumps(summary, indent=2, sort_keys=True))
+    if result.stopped_reason:
+        print(f"stopped: {result.stopped_reason}")
+        return 1
+    return 0

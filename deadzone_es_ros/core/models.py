@@ -1,0 +1,161 @@
+"""The e-nuvo WHEEL models of the thesis, as python-control state-space systems, and the model registry.
+
+* :func:`physical_model` — the physical-equation model (eqs 4.1–4.9, A.1–A.11), linearised
+  and discretised by zero-order hold; E is built in the Appendix D form, which reproduces the
+  printed A_c (eq 4.8) and the discrete A, B of §4.3.
+* :func:`clmoesp_model` — the 5-state CL-MOESP identified model of §4.2.2, exactly as printed.
+
+Both return a :class:`WheelModel`: the discrete system plus which state is the body angle θ.
+
+:data:`MODELS` is the registry every tool reads (parameter choices, ``--model``, the nodes):
+:func:`register_model` adds a family (e.g. a model identified from a recording) whose builder
+reads its own ``<name>.*`` parameters. python-control is imported by the builders only, so
+reading the registry stays cheap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class WheelModel:
+    """A discrete plant ``x(k+1) = A x + B u, y = C x + D u`` and the index of θ in x."""
+
+    name: str
+    system: Any                 # control.StateSpace, discrete
+    theta_state: int
+    output_names: tuple[str, ...]
+    initial_state: tuple[float, ...]
+
+    @property
+    def A(self) -> np.ndarray:
+        return np.asarray(self.system.A, dtype=float)
+
+    @property
+    def B(self) -> np.ndarray:
+        return np.asarray(self.system.B, dtype=float).reshape(-1)
+
+    @property
+    def C(self) -> np.ndarray:
+        return np.asarray(self.system.C, dtype=float)
+
+    @property
+    def D(self) -> np.ndarray:
+        return np.asarray(self.system.D, dtype=float).reshape(-1)
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def has_feedthrough(self) -> bool:
+        return bool(np.any(self.D != 0.0))
+
+
+
+def physical_continuous(p: Mapping[str, float]):
+    """Continuous linearised model (A.10–A.11) from Table 4.1, E in the Appendix D form.
+
+    ``p`` holds the Table 4.1 symbols (M, m, J_p, J_t, J_m, l, r_t, c, K_t, gear_ratio,
+    efficiency, gravity). States x = [θ φ θ̇ φ̇]ᵀ; outputs y = [φ θ̇]ᵀ (§4.2.1).
+    """
+    M, m, l, r_t = p["M"], p["m"], p["l"], p["r_t"]
+    J_p, J_t, J_m, i = p["J_p"], p["J_t"], p["J_m"], p["gear_ratio"]
+    wheel = (M + m) * r_t**2 + J_t
+    ml_r = m * l * r_t
+    # Rows: eq A.4 (wheel) and eq A.5 (body), columns multiply [θ̈ φ̈].
+    E = np.array([[wheel + ml_r + i * J_m, wheel + i**2 * J_m],
+                  [wheel + 2 * ml_r + m * l**2 + J_p + J_m, wheel + ml_r + i * J_m]])
+    F = np.array([[0.0, p["c"]], [0.0, 0.0]])
+    G = np.array([[0.0, 0.0], [-m * p["gravity"] * l, 0.0]])
+    zeta = np.array([p["efficiency"] * i * p["K_t"], 0.0])
+    E_inv = np.linalg.inv(E)
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-E_inv @ G, -E_inv @ F]])
+    # Appendix D: B = [0; 0; -inv(E) ζ] (the sign convention that gives eq 4.8's B_c).
+    B = np.concatenate([np.zeros(2), -E_inv @ zeta]).reshape(4, 1)
+    C = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    import control
+
+    return control.ss(A, B, C, np.zeros((2, 1)))
+
+
+def physical_model(params: Mapping[str, Any]) -> WheelModel:
+    """The physical-equation model discretised by ZOH at ``sample_time`` (§4.3)."""
+    import control
+
+    table = {key: params[f"physical.{key}"] for key in
+             ("M", "m", "J_p", "J_t", "J_m", "l", "r_t", "c", "K_t", "gear_ratio", "efficiency", "gravity")}
+    discrete = control.c2d(physical_continuous(table), params["sample_time"], method="zoh")
+    x0 = _vector(params, "physical.initial_state", 4)
+    return WheelModel("physical", discrete, int(params["physical.theta_state"]), ("phi", "theta_dot"), x0)
+
+
+def _vector(params: Mapping[str, Any], key: str, n: int) -> tuple[float, ...]:
+    values = tuple(float(v) for v in params[key])
+    if len(values) != n:
+        raise ConfigError(f"parameter '{key}': expected {n} numbers (one per state), got {len(values)}")
+    return values
+
+
+def _matrix(params: Mapping[str, Any], key: str, rows: int, cols: int) -> np.ndarray:
+    values = np.asarray(params[key], dtype=float)
+    if values.size != rows * cols:
+        raise ConfigError(f"parameter '{key}': expected {rows}x{cols} = {rows * cols} numbers, got {values.size}")
+    return values.reshape(rows, cols)
+
+
+def clmoesp_model(params: Mapping[str, Any]) -> WheelModel:
+    """The CL-MOESP identified model of §4.2.2 (already discrete, D ≠ 0)."""
+    n = int(round(np.sqrt(len(params["clmoesp.A"]))))
+    if n * n != len(params["clmoesp.A"]):
+        raise ConfigError(f"parameter 'clmoesp.A': {len(params['clmoesp.A'])} numbers is not a square matrix")
+    p = len(params["clmoesp.C"]) // n
+    A = _matrix(params, "clmoesp.A", n, n)
+    B = _matrix(params, "clmoesp.B", n, 1)
+    C = _matrix(params, "clmoesp.C", p, n)
+    D = _matrix(params, "clmoesp.D", p, 1)
+    theta_state = int(params["clmoesp.theta_state"])
+    if theta_state >= n:
+        raise ConfigError(f"parameter 'clmoesp.theta_state': {theta_state} is not a state of a {n}-state model")
+    import control
+
+    system = control.ss(A, B, C, D, params["sample_time"])
+    x0 = _vector(params, "clmoesp.initial_state", n)
+    return WheelModel("clmoesp", system, theta_state, tuple(f"y{j + 1}" for j in range(p)), x0)
+
+
+@dataclass(frozen=True)
+class ModelFamily:
+    """A registered model: ``build(params)`` makes the :class:`WheelModel` from the flat
+    parameter map (its own ``<name>.*`` keys and ``sample_time``)."""
+
+    name: str
+    build: Callable[[Mapping[str, Any]], WheelModel]
+    description: str
+
+
+#: name -> family; the choices of ``plant.model`` and ``controller.design_model``.
+MODELS: dict[str, ModelFamily] = {}
+
+
+def register_model(name: str, build: Callable[[Mapping[str, Any]], WheelModel], description: str) -> None:
+    """Add a model family to the registry (its parameters go into the parameter table)."""
+    MODELS[name] = ModelFamily(name, build, description)
+
+
+register_model("physical", physical_model, "physical-equation model, Table 4.1, ZOH at Ts (§4.2.1, §4.3)")
+register_model("clmoesp", clmoesp_model, "5-state CL-MOESP identified model as printed (§4.2.2)")
+
+
+def build_model(params: Mapping[str, Any], name: str) -> WheelModel:
+    """The registered model ``name`` built from the flat parameter map."""
+    family = MODELS.get(name)
+    if family is None:
+        raise ConfigError(f"model {name!r} is not one of {', '.join(MODELS)}")
+    return family.build(params)

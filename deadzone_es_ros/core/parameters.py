@@ -1,0 +1,272 @@
+"""The parameter table: every parameter of the experiment, its type, range and default.
+
+One table serves the offline tools and the nodes. The defaults are the thesis's values
+(Table 4.1, §4.2.2, §4.3, §4.4.2), so a parameter file only needs the keys it changes and a
+parameter added later never breaks an existing file or bag. The nodes declare each of their
+parameters from :data:`PARAMETERS` (description, range, default); the offline tools validate
+with :func:`check_value`, so a bad value gets the same one-line message in both.
+
+Names are the dotted ROS parameter names (``extremum_seeker.gain`` is ``gain`` under
+``extremum_seeker:`` in a parameter file). No YAML, no files here: see
+:mod:`deadzone_es_ros.io.parameter_files`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+from .errors import ConfigError
+from .estimators import ESTIMATORS
+from .models import MODELS
+from .topology import MODES
+
+_INF = math.inf
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One parameter: type (``double``, ``integer``, ``string``, ``double_array``), default, range.
+
+    ``choices`` may be a callable so that registries filled at import time (models,
+    gradient estimators) give the current list.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] = ()
+    nodes: tuple[str, ...] = ("plant", "controller", "extremum_seeker")
+
+    def allowed(self) -> tuple[str, ...]:
+        return tuple(self.choices()) if callable(self.choices) else self.choices
+
+
+_PLANT, _CTRL, _ES = ("plant",), ("controller",), ("extremum_seeker",)
+_PLANT_CTRL = ("plant", "controller")
+_ALL = ("plant", "controller", "extremum_seeker")
+
+
+def _model_names() -> tuple[str, ...]:
+    return tuple(MODELS)
+
+
+def _design_model_names() -> tuple[str, ...]:
+    return ("",) + tuple(MODELS)
+
+
+def _estimator_names() -> tuple[str, ...]:
+    return tuple(ESTIMATORS)
+
+
+def _physical(name: str, default: float, description: str, positive: bool = True) -> ParameterSpec:
+    return ParameterSpec(f"physical.{name}", "double", default, description, 0.0, _INF, positive,
+                         nodes=_PLANT_CTRL)
+
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    # -- the loop ---------------------------------------------------------------------------
+    ParameterSpec("sample_time", "double", 0.01, "sampling period Ts [s] (§4.3)", 0.0, 1.0, True, nodes=_ALL),
+    ParameterSpec("mode", "string", "lockstep",
+                  "lockstep: one plant step per u, simulated time; realtime: a wall-clock loop at 1/Ts",
+                  choices=MODES, nodes=_ALL),
+    ParameterSpec("observers", "integer", 0,
+                  "lockstep: extra subscribers (recorder, monitor) each publisher waits for before the first step",
+                  0, 1000, nodes=_ALL),
+    ParameterSpec("match_timeout", "double", 15.0,
+                  "seconds a node waits for its graph peers to match before it gives up", 0.0, 86400.0, True,
+                  nodes=_ALL),
+    # -- the plant (the robot, or its model) --------------------------------------------------
+    ParameterSpec("plant.model", "string", "physical",
+                  "model of the plant: physical (Table 4.1) or clmoesp (§4.2.2)",
+                  choices=_model_names, nodes=_PLANT_CTRL),
+    ParameterSpec("true_dead_zone", "double", 2.0, "dead-zone width delta of the actuator D_delta [A] (§4.4.1)",
+                  0.0, 100.0, nodes=_PLANT),
+    ParameterSpec("tilt_limit", "double", 1.0, "|theta| [rad] at which the plant stops the run", 0.0, 10.0,
+                  True, nodes=_PLANT),
+    ParameterSpec("process_noise_std", "double", 0.0, "std of the plant's input noise [A]; 0 = deterministic",
+                  0.0, 100.0, nodes=_PLANT),
+    ParameterSpec("measurement_noise_std", "double", 0.0, "std of the sensor noise; 0 = deterministic",
+                  0.0, 100.0, nodes=_PLANT),
+    ParameterSpec("seed", "integer", 0, "seed of the plant's noise", 0, 2**31 - 1, nodes=_PLANT),
+    ParameterSpec("simulation.t_end", "double", 1000.0, "length of a run [s]", 0.0, 1e7, True, nodes=_PLANT),
+    # -- the physical model, Table 4.1 (E in the Appendix D form) -----------------------------
+    _physical("M", 0.071, "wheel mass M [kg]"),
+    _physical("m", 0.5392, "body mass m [kg]"),
+    _physical("J_p", 2.160e-3, "body inertia J_p [kg m^2]"),
+    _physical("J_t", 8.632e-5, "wheel inertia J_t [kg m^2]"),
+    _physical("J_m", 1.30e-7, "motor inertia J_m [kg m^2]"),
+    _physical("l", 0.1073, "axle to body centre of mass l [m]"),
+    _physical("r_t", 0.02485, "wheel radius r_t [m]"),
+    _physical("c", 1.0e-4, "viscous friction c [N m s]", positive=False),
+    _physical("K_t", 2.79e-3, "torque constant K_t [N m/A]"),
+    _physical("gear_ratio", 30.0, "gear ratio i"),
+    ParameterSpec("physical.efficiency", "double", 0.75, "gear efficiency eta", 0.0, 1.0, True,
+                  nodes=_PLANT_CTRL),
+    _physical("gravity", 9.81, "gravity g [m/s^2] (not in Table 4.1)"),
+    ParameterSpec("physical.theta_state", "integer", 0, "index of theta in the physical model's state", 0, 3,
+                  nodes=_PLANT_CTRL),
+    ParameterSpec("physical.initial_state", "double_array", (0.01, 0.0, 0.0, 0.0),
+                  "x(0) = [theta phi dtheta dphi](0) of the physical model (§4.4.2)", nodes=_PLANT_CTRL),
+    # -- the CL-MOESP identified model, §4.2.2, as printed -------------------------------------
+    ParameterSpec("clmoesp.A", "double_array", (
+        1.0033, -0.0298, 0.0157, -0.0061, -0.0324,
+        0.0079, 0.9102, -0.2941, -0.0299, 0.0013,
+        -0.0030, 0.1140, 0.2547, -0.0970, 0.0403,
+        -0.0027, 0.0123, -0.1012, 1.0675, 0.0177,
+        0.0003, -0.0023, 0.2437, 0.0403, 0.9341), "CL-MOESP A, row-major n x n", nodes=_PLANT_CTRL),
+    ParameterSpec("clmoesp.B", "double_array", (-1.2453, 0.3671, -0.1786, 0.0710, -0.0063),
+                  "CL-MOESP B, n x 1", nodes=_PLANT_CTRL),
+    ParameterSpec("clmoesp.C", "double_array", (
+        -0.0796, -0.2888, -0.0025, 0.0075, -0.2407,
+        0.0148, -0.2744, -0.8751, -0.1124, 0.2605), "CL-MOESP C, row-major p x n", nodes=_PLANT_CTRL),
+    ParameterSpec("clmoesp.D", "double_array", (-0.0108, 0.0401), "CL-MOESP D, p x 1", nodes=_PLANT_CTRL),
+    ParameterSpec("clmoesp.theta_state", "integer", 4,
+                  "index of theta in the CL-MOESP state (x5: README, 'Which signal is theta')", 0, 63,
+                  nodes=_PLANT_CTRL),
+    ParameterSpec("clmoesp.initial_state", "double_array", (0.01, 0.0, 0.0, 0.0, 0.0),
+                  "x(0) of the CL-MOESP model (§4.5.1, padded to 5 states)", nodes=_PLANT_CTRL),
+    # -- the controller: discrete LQG, §4.3 and Appendix D --------------------------------------
+    ParameterSpec("controller.design_model", "string", "",
+                  "model the LQG is designed on; empty = the plant's model (plant.model)",
+                  choices=_design_model_names, nodes=_CTRL),
+    ParameterSpec("controller.state_weight", "double", 1.0, "LQR state weight q (Q = q I)", 0.0, _INF, True,
+                  nodes=_CTRL),
+    ParameterSpec("controller.input_weight", "double", 1.0, "LQR input weight R", 0.0, _INF, True, nodes=_CTRL),
+    ParameterSpec("controller.process_noise_cov", "double", 1.0, "Kalman process noise covariance W",
+                  0.0, _INF, True, nodes=_CTRL),
+    ParameterSpec("controller.measurement_noise_cov", "double", 1.0e-4,
+                  "Kalman measurement noise covariance V = v I (0.01^2)", 0.0, _INF, True, nodes=_CTRL),
+    ParameterSpec("controller.estimator_form", "string", "predictive",
+                  "Kalman estimator form: predictive x(k|k-1), or current x(k|k) (offline, D = 0 only)",
+                  choices=("predictive", "current"), nodes=_CTRL),
+    ParameterSpec("controller.kalman_input", "string", "applied",
+                  "input fed to the Kalman filter: applied = D_delta(u) the plant received, command = u",
+                  choices=("applied", "command"), nodes=_CTRL),
+    # -- the extremum seeker, §3.1 and §4.4.2 ----------------------------------------------------
+    ParameterSpec("extremum_seeker.estimator", "string", "mopp",
+                  "gradient estimator: mopp = demodulation + mean over the perturbation period (§3.1)",
+                  choices=_estimator_names, nodes=_ES),
+    ParameterSpec("extremum_seeker.amplitude", "double", 0.0625, "dither amplitude a", 0.0, 100.0, True,
+                  nodes=_ES),
+    ParameterSpec("extremum_seeker.period", "integer", 1800, "dither and MOPP period L [samples]", 2, 10**7,
+                  nodes=_ES),
+    ParameterSpec("extremum_seeker.gain", "double", 3.0, "integrator gain K", 0.0, 1e6, nodes=_ES),
+    ParameterSpec("extremum_seeker.phase", "integer", 100, "demodulation phase phi [samples]", 0, 10**7,
+                  nodes=_ES),
+    ParameterSpec("extremum_seeker.cost_window", "integer", 180, "RMS cost window N [samples]", 1, 10**7,
+                  nodes=_ES),
+    ParameterSpec("extremum_seeker.start_time", "double", 200.0, "ES on at this time [s]; negative = never",
+                  -1e7, 1e7, nodes=_ES),
+    ParameterSpec("extremum_seeker.delta_hat_initial", "double", 0.0, "initial estimate delta_hat(0)",
+                  -100.0, 100.0, nodes=_ES),
+    ParameterSpec("extremum_seeker.delta_hat_min", "double", 0.0, "lower anti-windup bound on delta_hat",
+                  -100.0, 100.0, nodes=_ES),
+    ParameterSpec("extremum_seeker.delta_hat_max", "double", 10.0, "upper anti-windup bound on delta_hat",
+                  -100.0, 100.0, nodes=_ES),
+    ParameterSpec("extremum_seeker.mopp_fill", "string", "continuous",
+                  "MOPP window policy: continuous (fills from k = 0) or restart (empty at ES start)",
+                  choices=("continuous", "restart"), nodes=_ES),
+    ParameterSpec("extremum_seeker.stale_periods", "integer", 20,
+                  "theta silent for this many periods freezes adaptation (real time)", 1, 10**6, nodes=_ES),
+)
+
+SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
+
+#: Names of earlier versions, read from old parameter files and bags: old name -> new name.
+RENAMED: dict[str, str] = {"model": "plant.model"}
+
+
+def specs_for(node: str) -> tuple[ParameterSpec, ...]:
+    """The parameters a node declares."""
+    return tuple(spec for spec in PARAMETERS if node in spec.nodes)
+
+
+def defaults() -> dict[str, Any]:
+    """``{name: default}`` for every parameter (the thesis's physical-model experiment)."""
+    return {spec.name: spec.default for spec in PARAMETERS}
+
+
+def canonical_names(params: Mapping[str, Any]) -> dict[str, Any]:
+    """``params`` with names of earlier versions (:data:`RENAMED`) under their current name.
+
+    A current name given alongside its old one wins.
+    """
+    out = {RENAMED.get(name, name): value for name, value in params.items() if name in RENAMED}
+    out.update({name: value for name, value in params.items() if name not in RENAMED})
+    return out
+
+
+def check_value(spec: ParameterSpec, value: Any) -> Any:
+    """Type- and range-check one value; return it normalised (float/int/str/tuple)."""
+    where = f"parameter '{spec.name}'"
+    if spec.kind == "string":
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        allowed = spec.allowed()
+        if allowed and value not in allowed:
+            shown = ", ".join(repr(c) if c == "" else c for c in allowed)
+            raise ConfigError(f"{where}: {value!r} is not one of {shown}")
+        return value
+    if spec.kind == "double_array":
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError(f"{where}: expected a non-empty list of numbers, got {value!r}")
+        items = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+                raise ConfigError(f"{where}: every entry must be a finite number, got {item!r}")
+            if isinstance(item, int):
+                raise ConfigError(f"{where}: write {item}.0, not {item}: rcl reads a list with an integer "
+                                  "entry as an integer array")
+            items.append(float(item))
+        return tuple(items)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    if spec.kind == "double" and isinstance(value, int):
+        # rcl types an unquoted 3 as an integer and the node would refuse it: refuse it here too.
+        raise ConfigError(f"{where}: write {value}.0, not {value}: a double parameter needs a decimal point")
+    if spec.kind == "integer":
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise ConfigError(f"{where}: must be an integer, got {value!r}")
+            value = int(value)
+    else:
+        value = float(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where}: must be finite, got {value!r}")
+    low, high = spec.minimum, spec.maximum
+    if low is not None and (value < low or (spec.exclusive_minimum and value == low)):
+        relation = ">" if spec.exclusive_minimum else ">="
+        raise ConfigError(f"{where}: must be {relation} {low:g}, got {value!r}")
+    if high is not None and value > high:
+        raise ConfigError(f"{where}: must be <= {high:g}, got {value!r}")
+    return value
+
+
+def check_parameters(params: Mapping[str, Any], fill_defaults: bool = True) -> dict[str, Any]:
+    """Check a flat ``{name: value}`` map: old names renamed, unknown names refused, each value
+    type- and range-checked; missing parameters take their default (``fill_defaults``)."""
+    params = canonical_names(params)
+    for name in params:
+        if name not in SPECS:
+            raise ConfigError(f"parameter '{name}' is unknown{did_you_mean(name)}")
+    values = defaults() if fill_defaults else {}
+    for name, value in params.items():
+        values[name] = check_value(SPECS[name], value)
+    return values
+
+
+def did_you_mean(name: str) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(SPECS), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+__all__ = ["ConfigError", "ParameterSpec", "PARAMETERS", "SPECS", "RENAMED", "specs_for", "defaults",
+           "canonical_names", "check_value", "check_parameters"]

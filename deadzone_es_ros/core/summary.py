@@ -1,0 +1,78 @@
+"""The run summary shared by ``simulate``, ``run`` and ``summarize`` (same keys, same maths)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SUMMARY_KEYS = ("delta_hat_final", "theta_amplitude_initial", "cost_initial", "cost_final",
+                "convergence_time_s", "steps", "wall_time_s")
+
+
+def convergence_index(delta_hat: np.ndarray, start: int, tolerance: float = 0.05) -> int | None:
+    """First index ≥ start from which δ̂ stays within ``tolerance`` (relative) of its final value."""
+    if start < 0 or start >= len(delta_hat):
+        return None
+    final = delta_hat[-1]
+    band = tolerance * abs(final) if final != 0 else tolerance
+    outside = np.flatnonzero(np.abs(delta_hat[start:] - final) > band)
+    return start if outside.size == 0 else start + int(outside[-1]) + 1
+
+
+def summarize_series(theta, delta_hat, cost, sample_time: float, cost_window: int, es_start_step: int,
+                     wall_time_s: float | None) -> dict:
+    """Summary of one run from its sampled θ, δ̂ and J (index k = time k·Ts).
+
+    * ``theta_amplitude_initial`` — peak |θ| over the last N samples before the ES starts
+      (before the end of the run when it never starts); ``cost_initial`` — J at that moment.
+    * ``convergence_time_s`` — time after ES start until δ̂ stays within 5 % of its final
+      value; ``None`` when the ES never starts within the run.
+    """
+    theta, delta_hat, cost = (np.asarray(a, dtype=float) for a in (theta, delta_hat, cost))
+    steps = len(theta)
+    if steps == 0:
+        raise ValueError("empty run: no samples to summarise")
+    started = 0 <= es_start_step < steps
+    end = es_start_step if started else steps
+    end = max(end, 1)
+    window = theta[max(0, end - cost_window):end]
+    conv = convergence_index(delta_hat, es_start_step) if started else None
+    return {
+        "delta_hat_final": float(delta_hat[-1]),
+        "theta_amplitude_initial": float(np.max(np.abs(window))),
+        "cost_initial": float(cost[end - 1]),
+        "cost_final": float(cost[-1]),
+        "convergence_time_s": None if conv is None else float((conv - es_start_step) * sample_time),
+        "steps": int(steps),
+        "wall_time_s": None if wall_time_s is None else float(wall_time_s),
+    }
+
+
+def run_summary(signals, config, wall_time_s: float | None, stopped_reason: str | None = None,
+                **extra) -> dict:
+    """The summary every verb prints (``simulate``, ``run``, ``summarize``): the keys of
+    :func:`summarize_series` for a run's ``signals`` (``theta``, ``delta_hat``, ``cost``, one
+    value per step) under ``config`` (an ExperimentConfig), plus ``model`` and
+    ``stopped_reason`` and ``extra``; non-finite numbers become None (JSON has no NaN)."""
+    steps = min(len(signals[name]) for name in ("theta", "delta_hat", "cost"))
+    summary = summarize_series(signals["theta"][:steps], signals["delta_hat"][:steps], signals["cost"][:steps],
+                               config.sample_time, config.seeker.cost_window, config.seeker.start_step,
+                               wall_time_s)
+    summary.update(model=config.plant.model, stopped_reason=stopped_reason, **extra)
+    return {key: finite_or_none(value) for key, value in summary.items()}
+
+
+def finite_or_none(value):
+    """JSON has no NaN: map non-finite floats to None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def percentiles(samples, qs=(50, 99)) -> dict:
+    """``{"p50": …, "p99": …}`` of ``samples`` (None each when there are none)."""
+    if len(samples) == 0:
+        return {f"p{q}": None for q in qs}
+    arr = np.asarray(samples, dtype=float)
+    return {f"p{q}": float(np.percentile(arr, q)) for q in qs}

@@ -1,0 +1,121 @@
+"""The graph's topology: every topic, its type, publisher, subscribers, QoS and series.
+
+This one table is what the nodes, the orchestrator, the recorder, the monitor, replay, the
+bag reader and the plots read. Adding a topic is one row here plus the line that publishes it.
+
+Names are given as they resolve in the root namespace (``/theta``); nodes create their
+endpoints with :attr:`Topic.relative` (``theta``), so ``-r __ns:=/robot1`` moves them to
+``/robot1/theta``. ``/clock`` stays global, as ROS convention has it.
+
+QoS is described here as plain data (the rosbag2 v9 field names); the ROS adapters turn it
+into ``rclpy.qos.QoSProfile`` objects and the bag writer into ``offered_qos_profiles``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+#: How the graph runs (parameter ``mode``).
+MODES = ("lockstep", "realtime")
+#: The nodes of the graph, in start order.
+NODES = ("plant", "controller", "extremum_seeker")
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile as data (rosbag2 v9 names)."""
+
+    reliability: str = "reliable"
+    durability: str = "volatile"
+    history: str = "keep_last"
+    depth: int = 100
+
+
+#: Every data topic: RELIABLE, KEEP_LAST 100, VOLATILE.
+DATA_QOS = QosSpec()
+#: /clock: RELIABLE too, so it also matches rclpy TimeSource's best-effort reader and lets the
+#: recorder and observers keep every tick (a best-effort /clock lost some 0.05 % in transport).
+CLOCK_QOS = QosSpec()
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the topology table."""
+
+    name: str                          # resolved in the root namespace, e.g. "/theta"
+    type: str                          # "pkg/msg/Type"
+    publisher: str                     # node that publishes it
+    subscribers: tuple[str, ...]       # graph nodes that subscribe to it
+    description: str
+    qos: QosSpec = DATA_QOS
+    series: str | None = None          # Float64 topics: name of the per-step series (plots, summaries)
+    label: str | None = None           # dashboard label
+    plant_output: bool = False         # what the plant publishes (replay --plant-outputs-only)
+    lockstep_only: bool = False
+    per_step_extra: int = 0            # lockstep: messages beyond one per step (u(N), δ(N))
+
+    @property
+    def relative(self) -> str:
+        """The name a node creates its endpoint with: global for /clock, else namespace-relative."""
+        return self.name if self.name == "/clock" else self.name.lstrip("/")
+
+
+TOPICS: tuple[Topic, ...] = (
+    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", ("controller", "extremum_seeker"),
+          "simulated time t_k = k Ts, owned by the plant in lockstep", qos=CLOCK_QOS, plant_output=True,
+          lockstep_only=True),
+    Topic("/measurement", "sensor_msgs/msg/JointState", "plant", ("controller",),
+          "y(k) and the applied input D_delta(u(k)), stamped t_k", plant_output=True),
+    Topic("/theta", "std_msgs/msg/Float64", "plant", ("extremum_seeker",), "body angle theta(k) [rad]",
+          series="theta", label="θ [rad]", plant_output=True),
+    Topic("/u", "std_msgs/msg/Float64", "controller", ("plant",), "motor current command u(k) [A]",
+          series="u", label="u [A]", per_step_extra=1),
+    Topic("/delta", "std_msgs/msg/Float64", "extremum_seeker", ("controller",),
+          "compensator parameter delta(k+1) = delta_hat + dither", series="delta", per_step_extra=1),
+    Topic("/delta_hat", "std_msgs/msg/Float64", "extremum_seeker", (), "estimate delta_hat(k+1)",
+          series="delta_hat", label="δ̂"),
+    Topic("/cost", "std_msgs/msg/Float64", "extremum_seeker", (), "cost J(k) = RMS of theta over N samples",
+          series="cost", label="J"),
+    Topic("/gradient", "std_msgs/msg/Float64", "extremum_seeker", (), "gradient estimate xi(k)",
+          series="gradient", label="ξ"),
+)
+
+BY_NAME: dict[str, Topic] = {topic.name: topic for topic in TOPICS}
+#: series name -> topic name, for every Float64 series topic.
+SERIES_TOPICS: dict[str, str] = {t.series: t.name for t in TOPICS if t.series}
+#: The series a run is summarised and plotted from (one value per step).
+RUN_SERIES = tuple(SERIES_TOPICS)
+#: What the plant publishes: ``replay --plant-outputs-only`` plays these.
+PLANT_OUTPUT_TOPICS = tuple(t.name for t in TOPICS if t.plant_output)
+
+
+def topics_for(mode: str) -> tuple[Topic, ...]:
+    """The topics a graph in ``mode`` carries."""
+    return tuple(t for t in TOPICS if mode == "lockstep" or not t.lockstep_only)
+
+
+def published_by(node: str) -> tuple[Topic, ...]:
+    return tuple(t for t in TOPICS if t.publisher == node)
+
+
+def subscribed_by(node: str) -> tuple[Topic, ...]:
+    return tuple(t for t in TOPICS if node in t.subscribers)
+
+
+def readers(topic: Topic, nodes: tuple[str, ...] = NODES, observers: int = 0) -> int:
+    """How many subscriptions a publisher of ``topic`` waits for: its graph subscribers among
+    ``nodes`` plus ``observers`` (recorder, monitor)."""
+    return sum(1 for node in topic.subscribers if node in nodes) + observers
+
+
+def iter_edges(mode: str, nodes: tuple[str, ...] = NODES) -> Iterator[tuple[Topic, str, tuple[str, ...]]]:
+    """(topic, publisher or '', subscribers) restricted to the running ``nodes``."""
+    for topic in topics_for(mode):
+        yield (topic, topic.publisher if topic.publisher in nodes else "",
+               tuple(s for s in topic.subscribers if s in nodes))
+
+
+__all__ = ["MODES", "NODES", "QosSpec", "DATA_QOS", "CLOCK_QOS", "Topic", "TOPICS", "BY_NAME",
+           "SERIES_TOPICS", "RUN_SERIES", "PLANT_OUTPUT_TOPICS", "topics_for", "published_by",
+           "subscribed_by", "readers", "iter_edges"]

@@ -1,0 +1,46 @@
+"""Console-script entry points of the node executables (``plant``, ``controller``,
+``extremum_seeker``, ``recorder``).
+
+This module imports nothing heavy: until rclpy has installed its own handlers, SIGINT and
+SIGTERM end the process quietly with status 0 (a signal during the second-long imports would
+otherwise print a traceback). ``--help`` / ``-h`` before ``--ros-args`` prints the node's
+parameters with their defaults and descriptions.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+
+def _launch(node: str, module: str) -> None:
+    signal.signal(signal.SIGINT, lambda *_: sys.exit(0))
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    own = sys.argv[1:sys.argv.index("--ros-args")] if "--ros-args" in sys.argv else sys.argv[1:]
+    if "-h" in own or "--help" in own:
+        if node == "recorder":
+            from .nodes.recorder import HELP
+            print(HELP)
+        else:
+            from .parameters import parameter_help
+            print(parameter_help(node))
+        sys.exit(0)
+    from importlib import import_module
+
+    sys.exit(import_module(module).main() or 0)
+
+
+def plant() -> None:
+    _launch("plant", "deadzone_es_ros.ros.nodes.plant")
+
+
+def controller() -> None:
+    _launch("controller", "deadzone_es_ros.ros.nodes.controller")
+
+
+def extremum_seeker() -> None:
+    _launch("extremum_seeker", "deadzone_es_ros.ros.nodes.extremum_seeker")
+
+
+def recorder() -> None:
+    _launch("recorder", "deadzone_es_ros.ros.nodes.recorder")

@@ -1,0 +1,6 @@
+"""Environment variables between an orchestrator and the node processes it starts (no rclpy import)."""
+
+#: The orchestrating process whose death ends the node (see :mod:`.lifecycle`).
+PARENT_PID_ENV = "DEADZONE_ES_PARENT_PID"
+#: A directory where a node writes ``<node>.report.json`` at exit (what its ``report()`` returns).
+REPORT_DIR_ENV = "DEADZONE_ES_REPORT_DIR"

@@ -1,0 +1,237 @@
+"""The executor of every node process: a lean SingleThreadedExecutor, with a version check.
+
+:class:`LeanExecutor` relies on rclpy internals (the wait-set and entity APIs of rclpy 7.1,
+ROS 2 Jazzy). :func:`make_executor` uses it only on that rclpy and falls back to rclpy's own
+``SingleThreadedExecutor`` on any other (saying so once on stderr); ``DEADZONE_ES_EXECUTOR``
+= ``single`` | ``events`` | ``lean`` overrides the choice (``deadzone-es bench graph``
+compares them).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+from rclpy.utilities import timeout_sec_to_nsec
+
+#: rclpy releases whose internals LeanExecutor was written and tested against.
+SUPPORTED_RCLPY = ("7.1.",)
+
+
+def rclpy_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("ros-jazzy-rclpy")
+    except Exception:  # noqa: BLE001 - a colcon/apt install: ask the ament index
+        try:
+            import xml.etree.ElementTree as ET
+
+            from ament_index_python.packages import get_package_share_directory
+
+            root = ET.parse(os.path.join(get_package_share_directory("rclpy"), "package.xml")).getroot()
+            return root.findtext("version") or "unknown"
+        except Exception:  # noqa: BLE001
+            return "unknown"
+
+
+def lean_supported() -> bool:
+    return rclpy_version().startswith(SUPPORTED_RCLPY)
+
+
+class LeanExecutor(SingleThreadedExecutor):
+    """SingleThreadedExecutor that keeps one wait set and rebuilds it only when entities change.
+
+    rclpy's ``spin_once`` gathers every entity through callback-group checks, enters each
+    handle, allocates a new ``WaitSet`` and makes a Task per ready entity — and re-triggers its
+    own guard condition after every callback, so each message costs two or three waits. Here
+    the entity lists (and their handle pointers) are rebuilt only when the executor is woken
+    (``Node`` creating/destroying a subscription, timer or service, ``add_node``); each
+    iteration re-adds the cached handles to the same wait set, waits once and runs every ready
+    timer, subscription, service, client, guard condition and event handler in rclpy's order.
+    Callbacks run inline (plain functions, as in every node of this package), one thread;
+    entities are destroyed by the spinning thread or after ``spin`` returned (the wait does
+    not hold their handles, only the executor's guard conditions and the context).
+    Shutdown behaves as in rclpy: a signal (context shut down) raises ExternalShutdownException
+    from ``spin``; ``shutdown()`` makes ``spin`` return.
+    """
+
+    def __init__(self, *, context=None):
+        super().__init__(context=context)
+        self._stale = True
+        self._wait_set = None
+
+    def wake(self) -> None:
+        self._stale = True
+        super().wake()
+
+    def add_node(self, node) -> bool:
+        self._stale = True
+        return super().add_node(node)
+
+    def remove_node(self, node) -> None:
+        self._stale = True
+        super().remove_node(node)
+
+    def _rebuild(self) -> None:
+        self._stale = False
+        subs, timers, clients, services, guards, waitables = [], [], [], [], [], []
+        for node in self.get_nodes():
+            subs += node.subscriptions
+            timers += node.timers
+            clients += node.clients
+            services += node.services
+            guards += node.guards
+            waitables += node.waitables
+        events = sum(w.get_num_entities().num_events for w in waitables)
+        if any(w.get_num_entities().num_subscriptions or w.get_num_entities().num_timers
+               or w.get_num_entities().num_clients or w.get_num_entities().num_services
+               or w.get_num_entities().num_guard_conditions for w in waitables):
+            raise NotImplementedError("LeanExecutor: waitables other than event handlers")
+        self._subs = [(s.handle, s) for s in subs]
+        self._timers = [(t.handle, t) for t in timers]
+        self._clients = [(c.handle, c) for c in clients]
+        self._services = [(s.handle, s) for s in services]
+        self._node_guards = guards
+        self._guard_handles = [g.handle for g in guards] + [self._guard.handle, self._sigint_gc.handle]
+        self._waitables = waitables
+        self._by_pointer = {kind: {h.pointer: e for h, e in entries} for kind, entries in (
+            ("subscription", self._subs), ("timer", self._timers), ("client", self._clients),
+            ("service", self._services))}
+        self._wait_set = _rclpy.WaitSet(len(subs), len(self._guard_handles), len(timers), len(clients),
+                                        len(services), events, self._context.handle)
+
+    def spin(self) -> None:
+        while self._context.ok() and not self._is_shutdown:
+            self.spin_once()
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        """Wait (at most ``timeout_sec``; None = until something is ready) and run what is ready."""
+        if self._is_shutdown:
+            return
+        if self._stale:
+            self._rebuild()
+        ws = self._wait_set
+        guard, sigint = self._guard, self._sigint_gc
+        if guard is None or sigint is None:           # shutdown() raced this call
+            return
+        # The executor's own guard conditions and the context are held during the wait, so a
+        # shutdown() from another thread defers their destruction (entities of the nodes are
+        # destroyed by the spinning thread itself, after spin).
+        with guard.handle, sigint.handle, self._context.handle:
+            ws.clear_entities()
+            for handle, _ in self._subs:
+                ws.add_subscription(handle)
+            for handle, _ in self._clients:
+                ws.add_client(handle)
+            for handle, _ in self._services:
+                ws.add_service(handle)
+            for handle, _ in self._timers:
+                ws.add_timer(handle)
+            for handle in self._guard_handles:
+                ws.add_guard_condition(handle)
+            for waitable in self._waitables:
+                waitable.add_to_wait_set(ws)
+            ws.wait(timeout_sec_to_nsec(timeout_sec))
+        if self._is_shutdown:
+            return
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        ready_waitables = [w for w in self._waitables if w.is_ready(ws)]
+        ready_guards = ws.get_ready_entities("guard_condition")
+        by_pointer = self._by_pointer
+        # A callback may destroy an entity that is ready too (InvalidHandle): skip it; the
+        # destruction woke this executor, so the next iteration rebuilds the lists.
+        timers = by_pointer["timer"]
+        for pointer in ws.get_ready_entities("timer"):
+            timer = timers[pointer]
+            try:
+                with timer.handle:
+                    if not timer.handle.is_timer_ready():   # rcl reports cancelled timers ready
+                        continue
+                    timer.handle.call_timer()
+            except InvalidHandle:
+                continue
+            timer.callback()
+        subs = by_pointer["subscription"]
+        for pointer in ws.get_ready_entities("subscription"):
+            sub = subs[pointer]
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:
+                continue
+            if taken is not None:
+                if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                    sub.callback(taken[0])
+                else:
+                    sub.callback(*taken)
+        for gc in self._node_guards:
+            if gc.handle.pointer in ready_guards and gc.callback is not None:
+                gc.callback()
+        clients = by_pointer["client"]
+        for pointer in ws.get_ready_entities("client"):
+            client = clients[pointer]
+            try:
+                with client.handle:
+                    header, response = client.handle.take_response(client.srv_type.Response)
+            except InvalidHandle:
+                continue
+            if header is not None:
+                try:
+                    future = client.get_pending_request(header.request_id.sequence_number)
+                except KeyError:
+                    continue                      # the request was cancelled
+                future._set_executor(self)
+                future.set_result(response)
+        services = by_pointer["service"]
+        for pointer in ws.get_ready_entities("service"):
+            srv = services[pointer]
+            try:
+                with srv.handle:
+                    request, header = srv.handle.service_take_request(srv.srv_type.Request)
+            except InvalidHandle:
+                continue
+            if header is not None:
+                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+        for waitable in ready_waitables:
+            coroutine = waitable.execute(waitable.take_data())
+            try:
+                coroutine.send(None)
+            except StopIteration:
+                pass
+            else:
+                coroutine.close()
+
+
+def make_executor(context):
+    """The executor of a node process: :class:`LeanExecutor`; ``DEADZONE_ES_EXECUTOR=single``
+    selects rclpy's SingleThreadedExecutor and ``events`` rclpy's EventsExecutor (see
+    ``deadzone-es bench graph``)."""
+    kind = os.environ.get("DEADZONE_ES_EXECUTOR", "lean")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    return LeanExecutor(context=context)
+
+
+def make_executor(context):
+    """The executor of a node process (see the module docstring)."""
+    kind = os.environ.get("DEADZONE_ES_EXECUTOR", "")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    if kind != "lean" and not lean_supported():
+        print(f"deadzone_es_ros: rclpy {rclpy_version()} is not one LeanExecutor was tested with "
+              f"({', '.join(v + 'x' for v in SUPPORTED_RCLPY)}): using rclpy's SingleThreadedExecutor",
+              file=sys.stderr, flush=True)
+        return SingleThreadedExecutor(context=context)
+    return LeanExecutor(context=context)

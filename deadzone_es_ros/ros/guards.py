@@ -1,0 +1,76 @@
+"""Checks on what arrives on a topic: non-finite values, and gaps in publication sequence numbers."""
+
+from __future__ import annotations
+
+import math
+
+
+class SequenceTracker:
+    """Counts the messages of one topic and the gaps in their DDS publication sequence numbers.
+
+    ``gaps`` counts the places where numbers were skipped, ``lost`` the messages skipped.
+    A sequence number that goes back (a restarted publisher) starts a new count, it is no gap.
+    """
+
+    def __init__(self):
+        self.count = 0
+        self.gaps = 0
+        self.lost = 0
+        self.last: int | None = None
+
+    def register(self, sequence: int | None) -> int:
+        """One message with ``sequence`` (None or 0: unknown); returns how many were lost before it."""
+        self.count += 1
+        missing = 0
+        if sequence:
+            if self.last is not None and sequence > self.last + 1:
+                missing = sequence - self.last - 1
+                self.gaps += 1
+                self.lost += missing
+            self.last = sequence
+        return missing
+
+
+def sequence_number(info) -> int | None:
+    """The publication sequence number from rclpy's MessageInfo (None when absent)."""
+    return info.get("publication_sequence_number") if info else None
+
+
+class SequenceCheck(SequenceTracker):
+    """A :class:`SequenceTracker` that logs each gap on a node's logger."""
+
+    def __init__(self, node, topic: str):
+        super().__init__()
+        self._logger = node.get_logger()
+        self.topic = topic
+
+    def __call__(self, info) -> int:
+        """Register one message (``info`` = rclpy MessageInfo); return its index (0-based)."""
+        sequence = sequence_number(info)
+        missing = self.register(sequence)
+        if missing:
+            self._logger.warning(f"{self.topic}: {missing} message(s) missing before #{sequence}")
+        return self.count - 1
+
+
+class NanGuard:
+    """Rejects non-finite samples; logs once per burst of bad samples and counts them all."""
+
+    def __init__(self, node, topic: str, action: str):
+        self._logger = node.get_logger()
+        self.topic = topic
+        self.action = action
+        self.rejected = 0
+        self._burst = 0
+
+    def accept(self, *values: float) -> bool:
+        if all(math.isfinite(v) for v in values):
+            if self._burst:
+                self._logger.warning(f"{self.topic}: finite samples again after {self._burst} rejected")
+                self._burst = 0
+            return True
+        self.rejected += 1
+        if self._burst == 0:
+            self._logger.error(f"{self.topic}: rejected non-finite sample {values!r}; {self.action}")
+        self._burst += 1
+        return False

@@ -1,0 +1,146 @@
+"""The life cycle of a node process: start-up, waiting for peers, exit statuses, signals.
+
+:func:`run_node` is every node's ``main``: exit status 0 on SIGINT/SIGTERM (no traceback),
+2 with one line on stderr for a bad parameter or a failed match, or the status of a
+:class:`NodeExit` the node raises (3 = tilt limit). A node started by an orchestrator that sets
+``DEADZONE_ES_PARENT_PID`` exits on its own when that process goes away, however it ended
+(Linux ``PR_SET_PDEATHSIG``, and a check at start-up for a parent already gone).
+"""
+
+from __future__ import annotations
+
+import faulthandler
+import os
+import signal
+import sys
+import time
+from typing import Any, Callable, Iterable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from ..core.errors import ConfigError
+from .environment import PARENT_PID_ENV, REPORT_DIR_ENV
+from .executor import make_executor
+
+
+
+def write_report(node) -> None:
+    """Write ``node.report()`` as JSON into ``$DEADZONE_ES_REPORT_DIR`` (if both exist)."""
+    directory = os.environ.get(REPORT_DIR_ENV)
+    report = getattr(node, "report", None)
+    if not directory or report is None:
+        return
+    import json
+
+    try:
+        with open(os.path.join(directory, f"{node.get_name()}.report.json"), "w", encoding="utf-8") as fh:
+            json.dump(report(), fh, sort_keys=True)
+    except OSError as exc:
+        print(f"{node.get_name()}: error: cannot write its report: {exc}", file=sys.stderr, flush=True)
+
+
+class NodeExit(Exception):
+    """Raised from a callback to end the process with ``status`` (e.g. 3 = tilt limit)."""
+
+    def __init__(self, status: int, message: str = ""):
+        super().__init__(message)
+        self.status = status
+
+
+def exit_with_parent() -> None:
+    """If an orchestrator asked for it, get SIGTERM when it dies (also by SIGKILL)."""
+    wanted = os.environ.get(PARENT_PID_ENV, "")
+    if not wanted.isdigit():
+        return
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != int(wanted):          # the parent died before prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int]], timeout: float) -> None:
+    """Spin (parameters and services answer) until each publisher has matched at least its
+    subscriber count; a line every 5 s says what is still missing.
+
+    Raises ``TimeoutError`` naming the topics still short after ``timeout`` seconds, or
+    ExternalShutdownException when SIGINT/SIGTERM shut the context down during the wait.
+    """
+    publishers = list(publishers)
+    start = time.monotonic()
+    next_note = start + 5.0
+    while True:
+        if not node.context.ok():
+            raise ExternalShutdownException()
+        short = [(pub.topic_name, pub.get_subscription_count(), need) for pub, need in publishers
+                 if pub.get_subscription_count() < need]
+        if not short:
+            return
+        detail = ", ".join(f"{topic} has {have}/{need} subscribers" for topic, have, need in short)
+        now = time.monotonic()
+        if now - start > timeout:
+            raise TimeoutError(f"{node.get_name()}: no match within match_timeout {timeout:g} s: {detail}")
+        if now >= next_note:
+            next_note = now + 5.0
+            node.get_logger().info(f"waiting for peers ({now - start:.0f} s): {detail}")
+        executor.spin_once(timeout_sec=0.02)
+
+
+def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") -> int:
+    """``main`` of a node process (see the module docstring)."""
+    status = 0
+    node = None
+    # A stuck node can be asked for its stacks (the orchestrator does before it SIGKILLs one).
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    signal.signal(signal.SIGINT, signal.default_int_handler)     # rclpy.init chains its own handlers
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - a malformed --ros-args or params file: rcl says why
+        print(f"{name}: error: {' '.join(str(exc).split())}", file=sys.stderr, flush=True)
+        return 2
+    exit_with_parent()
+    try:
+        node = node_factory()
+        name = node.get_name()
+        executor = make_executor(node.context)
+        executor.add_node(node)
+        node.start(executor)
+        executor.spin()
+    except (ConfigError, TimeoutError) as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr, flush=True)
+        status = 2
+    except NodeExit as exc:
+        status = exc.status
+    except (KeyboardInterrupt, ExternalShutdownException):
+        status = 0
+    except Exception as exc:  # noqa: BLE001
+        if node is None:      # e.g. the LQG design failed for these parameters
+            print(f"{name}: error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+            status = 2
+        elif rclpy.ok(context=node.context):
+            raise
+        else:
+            status = 0        # a publish racing the signal-triggered shutdown: still a clean stop
+    finally:
+        if node is not None:
+            try:
+                node.finish()
+                write_report(node)
+            except Exception as exc:  # noqa: BLE001 - never turn a clean stop into a traceback
+                print(f"{name}: error while stopping: {exc}", file=sys.stderr, flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+def main_for(node_class, args=None) -> None:
+    """Console-script entry: run the node and exit with its status."""
+    sys.exit(run_node(node_class, args, node_class.NODE_NAME))

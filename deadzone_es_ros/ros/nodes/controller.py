@@ -1,0 +1,114 @@
+"""``controller`` node: LQG regulator + dead-zone inverse D̂_δ (core :class:`LqgController`).
+
+Lockstep: publishes u(k) = D̂_δ(k)(−K x̂(k|k−1)) (eqs 2.2, 4.13) as soon as it holds δ(k)
+and has processed measurement(k−1); measurement(k) advances x̂ to x̂(k+1|k). Real time:
+each measurement updates x̂, then u is computed with the latest δ and published. Only the
+predictive estimator form fits the graph (u(k) is produced before y(k) exists).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ...core.errors import ConfigError
+from ...core.loop import build_controller
+from ...core.topology import BY_NAME, readers
+from ..guards import NanGuard, SequenceCheck
+from ..lifecycle import main_for, wait_until_matched
+from ..parameters import declare_node_parameters
+from ..qos import topic_qos
+
+_MEASUREMENT, _DELTA, _U = (BY_NAME[t] for t in ("/measurement", "/delta", "/u"))
+
+
+class ControllerNode(Node):
+    NODE_NAME = "controller"
+
+    def __init__(self):
+        super().__init__(self.NODE_NAME)
+        self.config = config = declare_node_parameters(self, "controller")
+        if config.controller.estimator_form != "predictive":
+            raise ConfigError(
+                "parameter 'controller.estimator_form': 'current' is not supported by the node graph "
+                "(u(k) is published before y(k) exists); use 'predictive'")
+        self.mode = config.mode
+        self.controller = build_controller(config)
+        self.outputs = self.controller.design.C.shape[0]
+        self.ready = False
+        self.k = 0                       # index of the next u to publish
+        self.measured = 0                # measurements processed (lockstep: must be == k before u(k))
+        self.deltas: deque[np.ndarray] = deque()   # lockstep: δ(k), δ(k+1), … not used yet
+        self.delta_latest = None         # real time / NaN fallback: last valid δ
+        self.u_last = np.zeros(1)        # the u command fed to the filter's update
+        self.pub_u = self.create_publisher(Float64, _U.relative, topic_qos(_U.name))
+        self.seq_meas = SequenceCheck(self, _MEASUREMENT.name)
+        self.seq_delta = SequenceCheck(self, _DELTA.name)
+        self.guard_meas = NanGuard(self, _MEASUREMENT.name, "skipping the filter update for this step")
+        self.guard_delta = NanGuard(self, _DELTA.name, "keeping the last valid delta")
+        self.create_subscription(JointState, _MEASUREMENT.relative, self.on_measurement, topic_qos(_MEASUREMENT.name))
+        self.create_subscription(Float64, _DELTA.relative, self.on_delta, topic_qos(_DELTA.name))
+
+    def start(self, executor):
+        params = self.config.parameters
+        wait_until_matched(self, executor, [(self.pub_u, readers(_U, observers=params["observers"]))],
+                           params["match_timeout"])
+        self.ready = True
+        self.try_publish()
+
+    def finish(self):
+        pass
+
+    def publish_u(self, delta: np.ndarray):
+        u = self.controller.command(delta)
+        self.u_last = u
+        self.k += 1
+        self.pub_u.publish(Float64(data=float(u[0])))
+
+    def try_publish(self):
+        """u(k) once δ(k) is here and measurement(k−1) is processed (real time: only u(0),
+        which starts the plant's clock; later u answer measurements)."""
+        if self.mode != "lockstep":
+            if self.ready and self.k == 0 and self.delta_latest is not None:
+                self.publish_u(self.delta_latest)
+            return
+        while self.ready and self.deltas and self.measured == self.k:
+            self.publish_u(self.deltas.popleft())
+
+    def on_delta(self, msg: Float64, info=None):
+        self.seq_delta(info)
+        if self.guard_delta.accept(msg.data):
+            self.delta_latest = np.array([msg.data])
+        if self.mode != "lockstep":
+            self.try_publish()
+            return
+        if self.delta_latest is None:
+            self.delta_latest = np.zeros(1)
+        self.deltas.append(self.delta_latest.copy())
+        self.try_publish()
+
+    def on_measurement(self, msg: JointState, info=None):
+        self.seq_meas(info)
+        values = list(msg.position)
+        if len(values) != self.outputs + 1:
+            self.get_logger().error(f"/measurement: expected {self.outputs + 1} positions, got {len(values)}")
+        elif self.guard_meas.accept(*values):
+            y = np.array([values[:self.outputs]])
+            self.controller.update(y, self.u_last, np.array([values[self.outputs]]))
+        if self.mode == "lockstep":
+            self.measured += 1
+            self.try_publish()
+        elif self.ready and self.delta_latest is not None:
+            self.publish_u(self.delta_latest)
+
+
+def main(args=None):
+    main_for(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""``extremum_seeker`` node: the extremum seeker (core :class:`ExtremumSeeker`, §3.1).
+
+On each θ(k): publishes /delta = δ(k+1) first (the controller waits for it), then
+/delta_hat δ̂(k+1), /cost J(k), /gradient ξ(k) (eqs 3.3–3.15), as the topology table lists
+them. δ(0) goes out once its publishers are matched (both modes). Real time: θ silent for
+``stale_periods``·Ts of wall time freezes adaptation until N fresh samples have refilled the
+cost window (the policy is the core seeker's, :meth:`ExtremumSeeker.theta_silent`).
+Services ``~/enable`` (SetBool) and ``~/reset`` (Trigger).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool, Trigger
+
+from ...core.loop import build_seeker
+from ...core.topology import BY_NAME, published_by, readers
+from ..guards import NanGuard, SequenceCheck
+from ..lifecycle import main_for, wait_until_matched
+from ..parameters import declare_node_parameters
+from ..qos import topic_qos
+
+_THETA = BY_NAME["/theta"]
+#: What the seeker publishes on each θ, in this order: δ(k+1) first (the controller waits for it).
+_OUTPUTS = published_by("extremum_seeker")
+
+
+class ExtremumSeekerNode(Node):
+    NODE_NAME = "extremum_seeker"
+
+    def __init__(self):
+        super().__init__(self.NODE_NAME)
+        self.config = config = declare_node_parameters(self, "extremum_seeker")
+        self.mode = config.mode
+        self.seeker = build_seeker(config)
+        self.ready = False
+        self.started = False           # δ(0) published
+        self._last_theta_s = None
+        self.last_cost = 0.0
+        self.last_gradient = 0.0
+        self.outputs = {topic.series: self.create_publisher(Float64, topic.relative, topic_qos(topic.name))
+                        for topic in _OUTPUTS}
+        self.seq_theta = SequenceCheck(self, _THETA.name)
+        self.guard_theta = NanGuard(self, _THETA.name, "skipping the sample and holding delta_hat")
+        self.create_subscription(Float64, _THETA.relative, self.on_theta, topic_qos(_THETA.name))
+        self.create_service(SetBool, "~/enable", self.on_enable)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+
+    def start(self, executor):
+        params = self.config.parameters
+        wait_until_matched(self, executor, [(self.outputs[topic.series], readers(topic, observers=params["observers"]))
+                                            for topic in _OUTPUTS], params["match_timeout"])
+        self.ready = True
+        self.started = True
+        self.outputs["delta"].publish(Float64(data=float(self.seeker.delta[0])))     # δ(0)
+        if self.mode == "realtime":
+            steady = RclClock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(min(self.config.seeker.stale_after_s / 2, 0.5), self.check_stale, clock=steady)
+
+    def finish(self):
+        pass
+
+    def check_stale(self):
+        if self._last_theta_s is None:
+            return
+        silent = time.monotonic() - self._last_theta_s
+        if self.seeker.theta_silent(silent):
+            self.get_logger().warning(
+                f"/theta silent for {silent:.3f} s (> stale_periods x sample_time = "
+                f"{self.config.seeker.stale_after_s:g} s): adaptation frozen at delta_hat = "
+                f"{float(self.seeker.delta_hat[0]):.6g} until {self.seeker.refill} fresh samples have arrived")
+
+    def on_theta(self, msg: Float64, info=None):
+        self.seq_theta(info)
+        if not self.ready:
+            return
+        self._last_theta_s = time.monotonic()
+        if self.guard_theta.accept(msg.data):
+            refilling = self.seeker.refill > 0
+            out = self.seeker.step(np.array([msg.data]))
+            if refilling and self.seeker.refill == 0:
+                self.get_logger().info("adaptation resumed")
+            values = {"delta": float(out.delta[0]), "delta_hat": float(out.delta_hat[0]),
+                      "cost": float(out.cost[0]), "gradient": float(out.gradient[0])}
+            self.last_cost, self.last_gradient = values["cost"], values["gradient"]
+        else:
+            values = {"delta": float(self.seeker.skip()[0]),          # hold δ̂, keep the dither phase
+                      "delta_hat": float(self.seeker.delta_hat[0]),
+                      "cost": self.last_cost, "gradient": self.last_gradient}    # held J, ξ
+        for series, pub in self.outputs.items():
+            pub.publish(Float64(data=values[series]))
+
+    def on_enable(self, request, response):
+        self.seeker.set_enabled(request.data)
+        response.success = True
+        state = "enabled" if request.data else "disabled (delta_hat held, no dither)"
+        response.message = f"adaptation {state}; delta_hat = {float(self.seeker.delta_hat[0]):.6g}"
+        self.get_logger().info(response.message)
+        return response
+
+    def on_reset(self, request, response):
+        self.seeker.reset()
+        response.success = True
+        response.message = f"reset: delta_hat = {float(self.seeker.delta_hat[0]):.6g}"
+        self.get_logger().info(response.message)
+        return response
+
+
+def main(args=None):
+    main_for(ExtremumSeekerNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,177 @@
+"""``plant`` node: the WHEEL model behind the true dead-zone (core :class:`WheelPlant`).
+
+Lockstep: one step per /u message: y(k), θ(k), then /clock(t_{k+1}) (the plant owns sim
+time, t_k = k·round(Ts·1e9) ns). Real time: one step per Ts of wall time from the first u
+on (a timer; a late tick catches up), applying the latest u (a step without a new u counts
+as a late control). Stops after ``simulation.t_end`` and idles; exits with status 3 when
+|θ| exceeds ``tilt_limit``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ...core.loop import build_plant
+from ...core.summary import percentiles
+from ...core.topology import BY_NAME, readers
+from ..guards import NanGuard, SequenceCheck
+from ..lifecycle import NodeExit, main_for, wait_until_matched
+from ..parameters import declare_node_parameters
+from ..qos import topic_qos
+
+TILT_EXIT_STATUS = 3
+_MEASUREMENT, _THETA, _CLOCK, _U = (BY_NAME[t] for t in ("/measurement", "/theta", "/clock", "/u"))
+
+
+class PlantNode(Node):
+    NODE_NAME = "plant"
+
+    def __init__(self):
+        super().__init__(self.NODE_NAME)
+        self.config = config = declare_node_parameters(self, "plant")
+        self.mode = config.mode
+        self.plant = build_plant(config)
+        self.sample_time = config.sample_time
+        self.step_ns = int(round(self.sample_time * 1e9))
+        self.steps = config.steps
+        self.tilt_limit = config.plant.tilt_limit
+        self.observers = config.parameters["observers"]
+        self.match_timeout = config.parameters["match_timeout"]
+        self.k = 0
+        self.running = False
+        self.u_last = 0.0          # last valid u (applied when a u is rejected / missing)
+        self.u_fresh = False       # a new u arrived since the last real-time tick
+        self.late_controls = 0
+        self.latencies_us: list[float] = []
+        self._last_publish_ns = None
+        self._timer = None
+        self._t0 = None
+        self.names = list(self.plant.model.output_names) + ["u_applied"]
+        self.pub_measurement = self.create_publisher(JointState, _MEASUREMENT.relative, topic_qos(_MEASUREMENT.name))
+        self.pub_theta = self.create_publisher(Float64, _THETA.relative, topic_qos(_THETA.name))
+        self.pub_clock = (self.create_publisher(Clock, _CLOCK.relative, topic_qos(_CLOCK.name))
+                          if self.mode == "lockstep" else None)
+        self.u_seq = SequenceCheck(self, _U.name)
+        self.u_guard = NanGuard(self, _U.name, "applying the last valid u instead")
+        self.create_subscription(Float64, _U.relative, self.on_u, topic_qos(_U.name))
+
+    # -- life cycle --------------------------------------------------------------------------
+    def start(self, executor):
+        pubs = [(self.pub_measurement, readers(_MEASUREMENT, observers=self.observers)),
+                (self.pub_theta, readers(_THETA, observers=self.observers))]
+        if self.pub_clock is not None:
+            pubs.append((self.pub_clock, readers(_CLOCK, observers=self.observers)))
+        wait_until_matched(self, executor, pubs, self.match_timeout)
+        self.running = True
+        self.get_logger().info(f"{self.mode} run of {self.steps} steps (Ts = {self.sample_time:g} s) started")
+        if self.mode == "lockstep":
+            self.publish_clock(0)
+        if self.u_fresh:           # u(0) arrived while the publishers were still matching
+            self.begin()
+
+    def report(self) -> dict:
+        """What the plant measured: steps, late controls, rejected u, control latency."""
+        return {"mode": self.mode, "ticks": self.k, "late_controls": self.late_controls,
+                "rejected_u": self.u_guard.rejected, "control_latency_us": percentiles(self.latencies_us)}
+
+    def finish(self):
+        if self.mode == "realtime":
+            print(f"[plant] realtime statistics: {json.dumps(self.report())}", file=sys.stderr, flush=True)
+        if self.context.ok():
+            try:
+                for pub in (self.pub_measurement, self.pub_theta):
+                    pub.wait_for_all_acked(Duration(seconds=1.0))
+            except Exception:  # noqa: BLE001 - the context went down under us (signal): nothing to flush
+                pass
+
+    # -- stepping ----------------------------------------------------------------------------
+    def publish_clock(self, k: int):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(k * self.step_ns, 1_000_000_000)
+        self.pub_clock.publish(msg)
+
+    def on_u(self, msg: Float64, info=None):
+        self.u_seq(info)
+        value = msg.data
+        if self.u_guard.accept(value):
+            self.u_last = value
+            if self._last_publish_ns is not None and self.mode == "realtime" and not self.u_fresh:
+                self.latencies_us.append((time.monotonic_ns() - self._last_publish_ns) / 1e3)
+            self.u_fresh = True
+        if self.running:
+            self.begin()
+
+    def begin(self):
+        """Step on the u just received (lockstep), or start the wall-clock loop (real time)."""
+        if self.mode == "lockstep":
+            self.step(self.u_last)
+        elif self._timer is None:
+            self._timer = self.create_timer(self.sample_time, self.on_tick)
+            self.on_tick()
+
+    def on_tick(self):
+        """Step every sample that is due on the wall clock (t_k = t_0 + k Ts): a tick delayed by
+        CPU load catches up, so the sample rate stays 1/Ts on average."""
+        now = time.monotonic()
+        if self._t0 is None:
+            self._t0 = now
+        due = int((now - self._t0) / self.sample_time) + 1
+        while self.running and self.k < due:
+            if self.k > 0 and not self.u_fresh:
+                self.late_controls += 1
+            self.u_fresh = False
+            self.step(self.u_last)
+
+    def step(self, u: float):
+        """One plant step k with u(k): publish /measurement(k), /theta(k) (then /clock(t_{k+1}))."""
+        if self.k >= self.steps:
+            if self.running:
+                self.running = False
+                if self._timer is not None:
+                    self._timer.cancel()
+                self.get_logger().info(f"experiment complete after {self.k} steps")
+            return
+        u_applied, y, theta = self.plant.step(np.array([u]))
+        k = self.k
+        self.k = k + 1
+        meas = JointState()
+        if self.mode == "lockstep":
+            meas.header.stamp.sec, meas.header.stamp.nanosec = divmod(k * self.step_ns, 1_000_000_000)
+        else:
+            meas.header.stamp = self.get_clock().now().to_msg()
+        meas.name = self.names
+        meas.position = [float(v) for v in y[0]] + [float(u_applied[0])]
+        self.pub_measurement.publish(meas)
+        self._last_publish_ns = time.monotonic_ns()
+        th = float(theta[0])
+        self.pub_theta.publish(Float64(data=th))
+        if not math.isfinite(th) or abs(th) > self.tilt_limit:
+            self.running = False
+            self.get_logger().error(
+                f"tilt limit exceeded: |theta| = {abs(th):.4g} rad > tilt_limit {self.tilt_limit:g} at step {k}; "
+                "stopping the plant")
+            for pub in (self.pub_measurement, self.pub_theta):
+                pub.wait_for_all_acked(Duration(seconds=2.0))
+            raise NodeExit(TILT_EXIT_STATUS, "tilt limit exceeded")
+        if self.mode == "lockstep" and self.k < self.steps:
+            self.publish_clock(self.k)
+        elif self.mode == "lockstep":
+            self.step(0.0)   # logs completion
+
+
+def main(args=None):
+    main_for(PlantNode, args)
+
+
+if __name__ == "__main__":
+    main()

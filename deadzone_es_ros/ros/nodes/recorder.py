@@ -1,0 +1,304 @@
+"""``recorder``: record graph topics into a rosbag2/MCAP bag (``deadzone_es_ros.bag``).
+
+Like ``ros2 bag record -s mcap``: subscriptions take the serialized CDR bytes (``raw=True``)
+and write them as received; ``log_time`` = receive time and ``publish_time`` = the DDS source
+timestamp. With ``use_sim_time`` both are the simulated time (the last /clock received, t_k),
+as ``ros2 bag record --use-sim-time`` stamps them, so the bag replays at the experiment's rate.
+
+Parameters: ``bag_path`` (directory to create; default ``rosbag2_<date-time>``), ``topics``
+(default: every graph topic, /clock included), ``run_metadata`` (JSON object stored as the
+``deadzone_es_ros.run`` record), ``flush_period`` (s; at most this much is lost on SIGKILL),
+``use_sim_time``. SIGINT/SIGTERM close the bag (summary, indexes, metadata.yaml) and exit 0.
+In lockstep the graph nodes wait for ``observers`` extra subscribers: this node is one.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import rclpy  # noqa: E402
+from rclpy._rclpy_pybind11 import RCLError  # noqa: E402
+from rclpy.clock import Clock, ClockType  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
+                       ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from ...core.errors import ConfigError  # noqa: E402
+from ...io.bag import (DATA_QOS, GRAPH_TOPICS, RECORDING_METADATA_NAME, BagError, BagWriter,  # noqa: E402
+                       qos_profile, run_metadata_for, type_description_hash)
+from ...io.cdr import clock_stamp_ns  # noqa: E402
+from ...io.parameter_files import load_parameter_files  # noqa: E402
+from ..executor import make_executor  # noqa: E402
+
+#: Reader history depth: deeper than the publishers' 100 (depth is local, not part of QoS
+#: matching), so a recorder that falls behind a fast lockstep run for a while loses nothing.
+READER_DEPTH = 10000
+#: Subscription QoS of the data topics (matching the publishers' RELIABLE, KEEP_LAST, VOLATILE).
+DATA_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=READER_DEPTH,
+                                   reliability=ReliabilityPolicy.RELIABLE,
+                                   durability=DurabilityPolicy.VOLATILE)
+#: /clock: RELIABLE like the plant's /clock writer (RELIABLE, KEEP_LAST 100), so every tick is
+#: recorded (recorded count = published count for every topic).
+CLOCK_SUBSCRIPTION_QOS = DATA_SUBSCRIPTION_QOS
+#: After SIGINT/SIGTERM: seconds spent taking already-queued messages (exit stays within 2 s).
+DRAIN_S = 1.2
+
+
+def message_class(type_name: str):
+    """The Python class of 'pkg/msg/Type'."""
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def _duration_ns(duration) -> int:
+    return int(getattr(duration, "nanoseconds", 0))
+
+
+def offered_qos_dict(profile) -> dict:
+    """A publisher's offered rclpy QoSProfile in the rosbag2 v9 form."""
+    def name(policy) -> str:
+        return policy.name.lower() if hasattr(policy, "name") else str(policy).lower()
+
+    def duration(value):
+        ns = _duration_ns(value)
+        return None if ns <= 0 or ns >= 2**63 - 1 else ns
+
+    return qos_profile(reliability=name(profile.reliability), durability=name(profile.durability),
+                       history=name(profile.history), depth=profile.depth,
+                       deadline_ns=duration(profile.deadline), lifespan_ns=duration(profile.lifespan),
+                       liveliness=name(profile.liveliness),
+                       liveliness_lease_ns=duration(profile.liveliness_lease_duration),
+                       avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
+
+
+def complete_run_metadata(run: dict) -> dict:
+    """Make the run record self-contained: the flat ``parameters`` (loaded from ``param_files``
+    + ``overrides`` when only those are given), model, seed, package version, git revision."""
+    given = dict(run)
+    params = given.get("parameters")
+    if params is None and given.get("param_files"):
+        try:
+            params = load_parameter_files(given["param_files"])
+        except ConfigError as exc:
+            raise BagError(f"parameter 'run_metadata': {exc}") from None
+        params.update(given.get("overrides") or {})
+    if params is None:
+        return given
+    given.pop("parameters", None)
+    mode = given.pop("mode", "unknown")
+    return run_metadata_for(params, mode, **given)
+
+
+@dataclass
+class TopicStats:
+    """Per-topic reception statistics (real time)."""
+
+    count: int = 0
+    first_wall_ns: int | None = None
+    last_wall_ns: int | None = None
+    max_gap_ns: int = 0
+    last_sequence: int | None = None
+    sequence_gaps: int = 0        # publication sequence numbers skipped (messages lost upstream)
+
+    def on_message(self, wall_ns: int, sequence: int | None) -> None:
+        if self.last_wall_ns is not None:
+            self.max_gap_ns = max(self.max_gap_ns, wall_ns - self.last_wall_ns)
+        else:
+            self.first_wall_ns = wall_ns
+        self.last_wall_ns = wall_ns
+        if sequence is not None and sequence > 0:
+            if self.last_sequence is not None and sequence > self.last_sequence + 1:
+                self.sequence_gaps += sequence - self.last_sequence - 1
+            self.last_sequence = sequence
+        self.count += 1
+
+
+class Recorder(Node):
+    """Subscribe to the requested topics and append every message to the bag."""
+
+    def __init__(self):
+        super().__init__("recorder")
+        from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+
+        default_path = time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        described = lambda text, **extra: ParameterDescriptor(description=text, read_only=True, **extra)  # noqa: E731
+        self.declare_parameter("bag_path", default_path, described(
+            "bag directory to create (rosbag2 layout: metadata.yaml + <dir>_0.mcap); must not exist"))
+        self.declare_parameter("topics", list(GRAPH_TOPICS), described(
+            f"topics to record, a subset of: {', '.join(GRAPH_TOPICS)}"))
+        self.declare_parameter("run_metadata", "", described(
+            "JSON object stored as the bag's 'deadzone_es_ros.run' metadata record"))
+        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+        try:
+            self.declare_parameter("flush_period", 0.5, described(
+                "seconds between chunk flushes: what a SIGKILL can lose at most",
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
+        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+            raise BagError(f"parameter 'flush_period': must be a number of seconds in [0.01, 60] ({exc})") from None
+        bag_path = self.get_parameter("bag_path").value or default_path
+        topics = list(self.get_parameter("topics").value or GRAPH_TOPICS)
+        flush_period = float(self.get_parameter("flush_period").value)
+        if flush_period <= 0:
+            raise BagError(f"parameter 'flush_period' must be > 0, got {flush_period}")
+        unknown = [t for t in topics if t not in GRAPH_TOPICS]
+        if unknown:
+            raise BagError(f"parameter 'topics': {', '.join(unknown)} not graph topics "
+                           f"({', '.join(GRAPH_TOPICS)})")
+        run_text = self.get_parameter("run_metadata").value
+        run = None
+        if run_text:
+            try:
+                run = json.loads(run_text)
+            except ValueError as exc:
+                raise BagError(f"parameter 'run_metadata' is not JSON: {exc}") from None
+            if not isinstance(run, dict):
+                raise BagError("parameter 'run_metadata' must be a JSON object")
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        if run is not None:
+            run = complete_run_metadata(run)
+        self.bag = BagWriter(bag_path, flush_period_s=flush_period)
+        if run is not None:
+            self.bag.set_run_metadata(run)
+        self.stats = {topic: TopicStats() for topic in topics}
+        self.received = 0
+        self._sim_now_ns: int | None = None
+        self._recording_subscriptions = []
+        for topic in topics:
+            qos = CLOCK_SUBSCRIPTION_QOS if topic == "/clock" else DATA_SUBSCRIPTION_QOS
+            self._recording_subscriptions.append(self.create_subscription(
+                message_class(GRAPH_TOPICS[topic]), topic, self._callback_for(topic), qos, raw=True))
+        self._flush_timer = self.create_timer(flush_period / 2, self.bag.flush,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"recording {len(topics)} topics to '{self.bag.path}'"
+                               f"{' (simulated time)' if self.use_sim_time else ''}")
+
+    def _callback_for(self, topic: str):
+        def callback(data, info):       # two required arguments: rclpy then passes MessageInfo
+            self.on_message(topic, data, info)
+        return callback
+
+    def _register(self, topic: str, query_graph: bool = True) -> None:
+        """Create the bag topic with the QoS and type hash its publishers offer (as rosbag2 does)."""
+        type_name = GRAPH_TOPICS[topic]
+        offers = self.get_publishers_info_by_topic(topic) if query_graph else []
+        profiles = [offered_qos_dict(info.qos_profile) for info in offers]
+        hashes = {str(info.topic_type_hash) for info in offers}
+        digest = hashes.pop() if len(hashes) == 1 else type_description_hash(type_name)
+        if digest.startswith("RIHS-1") or set(digest.partition("_")[2]) <= {"0"}:
+            digest = type_description_hash(type_name)
+        if not profiles:
+            profiles = [DATA_QOS]     # what the graph's publishers offer (/clock included)
+        self.bag.add_topic(topic, type_name, profiles, digest)
+
+    def on_message(self, topic: str, data: bytes, info: dict | None) -> None:
+        wall_ns = time.time_ns()
+        if not self.bag.has_topic(topic):
+            self._register(topic)
+        sequence = info.get("publication_sequence_number") if info else None
+        if self.use_sim_time:
+            if topic == "/clock":
+                self._sim_now_ns = clock_stamp_ns(data)
+            now = self._sim_now_ns if self._sim_now_ns is not None else self.get_clock().now().nanoseconds
+            log_time = publish_time = now
+        else:
+            log_time = (info or {}).get("received_timestamp") or wall_ns
+            publish_time = (info or {}).get("source_timestamp") or log_time
+        self.bag.write(topic, data, log_time, publish_time, sequence or 0)
+        self.received += 1
+        self.stats[topic].on_message(wall_ns, sequence)
+
+    def close(self) -> None:
+        """Register silent topics, store the reception report and close the bag."""
+        if self.bag.closed:
+            return
+        for topic in self.stats:
+            if not self.bag.has_topic(topic):
+                self._register(topic, query_graph=False)   # the context may already be shut down
+        firsts = [s.first_wall_ns for s in self.stats.values() if s.first_wall_ns is not None]
+        lasts = [s.last_wall_ns for s in self.stats.values() if s.last_wall_ns is not None]
+        report = {topic: {"count": s.count, "max_gap_ms": round(s.max_gap_ns / 1e6, 3),
+                          "sequence_gaps": s.sequence_gaps, "first_wall_ns": s.first_wall_ns,
+                          "last_wall_ns": s.last_wall_ns} for topic, s in self.stats.items()}
+        self.bag.add_metadata(RECORDING_METADATA_NAME, {
+            "topics": report,
+            "first_message_wall_ns": min(firsts) if firsts else None,
+            "last_message_wall_ns": max(lasts) if lasts else None,
+            "use_sim_time": self.use_sim_time,
+        })
+        info = self.bag.close()
+        span = (max(lasts) - min(firsts)) / 1e9 if firsts else 0.0
+        lines = [f"closed bag '{self.bag.path}': {info['message_count']} messages, {span:.2f} s wall time"
+                 + (f", {info['message_count'] / span:.0f} msg/s" if span > 0 else "")]
+        for topic, entry in report.items():
+            lines.append(f"  {topic}: {entry['count']} messages, max gap {entry['max_gap_ms']:.1f} ms, "
+                         f"{entry['sequence_gaps']} lost (sequence gaps)")
+        # stderr, not the logger: after SIGINT/SIGTERM the context (and /rosout) is already shut down.
+        print("[recorder] " + "\n".join(lines), file=sys.stderr, flush=True)
+
+
+def spin_until_signalled(node: Recorder, drain_s: float = DRAIN_S, quiet_s: float = 0.2) -> None:
+    """Spin until SIGINT/SIGTERM, then keep taking what is already queued (at most ``drain_s``,
+    stopping after ``quiet_s`` without a message): messages the graph published just before
+    it was signalled together with the recorder still reach the bag."""
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    executor = make_executor(node.context)
+    executor.add_node(node)
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=0.1)
+    deadline = time.monotonic() + drain_s
+    last_count, last_change = node.received, time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - last_change < quiet_s:
+        executor.spin_once(timeout_sec=0.02)
+        if node.received != last_count:
+            last_count, last_change = node.received, time.monotonic()
+    executor.remove_node(node)
+
+
+def main(args=None) -> int:
+    # Our own SIGINT/SIGTERM handlers (not rclpy's): the context must stay up to drain the queues.
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:                       # e.g. a -p value that is not valid YAML
+        print(f"recorder: error: bad ROS arguments: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    node = None
+    status = 0
+    try:
+        node = Recorder()
+        spin_until_signalled(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as exc:
+        print(f"recorder: error: {exc}", file=sys.stderr)
+        status = 2
+    finally:
+        if node is not None:
+            try:
+                node.close()
+            except BagError as exc:
+                print(f"recorder: error: {exc}", file=sys.stderr)
+                status = 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+HELP = __doc__

@@ -1,0 +1,315 @@
+"""Launch-free orchestration of the three-node graph (no ros2 CLI, no launch files).
+
+:class:`Graph` starts ``plant``, ``controller`` and ``extremum_seeker`` (and optionally the
+``recorder``) from their real console scripts, each in its own session with an isolated
+``ROS_DOMAIN_ID`` and localhost-only discovery, and watches every topic with an in-process
+observer node that keeps the Float64 series. ROS-free at import time: rclpy is imported
+when a graph starts.
+
+    with Graph(["config/physical.yaml"], {"simulation.t_end": 5.0}) as graph:
+        graph.run()                     # lockstep: until the plant's t_end
+        result = graph.stop()
+    result.observed.series("theta")     # θ(0..N-1), bit-identical to simulate()
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+
+from ...core.config import build_config
+from ...core.topology import MODES, NODES, iter_edges, topics_for
+from ...io.parameter_files import load_parameter_files, yaml_value
+from ..environment import PARENT_PID_ENV, REPORT_DIR_ENV
+from .observer import Observation, Observer
+
+class GraphError(RuntimeError):
+    """The graph did not come up (or a node failed); the message carries the node logs' tails."""
+
+
+def find_executable(name: str) -> str:
+    """The console script ``name`` next to ``sys.executable`` (the venv's bin), else on PATH."""
+    local = os.path.join(os.path.dirname(sys.executable), name)
+    if os.path.isfile(local) and os.access(local, os.X_OK):
+        return local
+    found = shutil.which(name)
+    if not found:
+        raise GraphError(f"executable '{name}' not found next to {sys.executable} nor on PATH "
+                         "(is the package installed: pip install -e .?)")
+    return found
+
+
+def default_domain_id() -> int:
+    """ROS_DOMAIN_ID from the environment, else one derived from the pid (1–101)."""
+    env = os.environ.get("ROS_DOMAIN_ID")
+    if env and env.strip().isdigit():
+        return int(env)
+    return 1 + os.getpid() % 101
+
+
+def tail(text: str, lines: int = 15) -> str:
+    return "\n".join(text.splitlines()[-lines:])
+
+
+@dataclass
+class GraphResult:
+    exit_codes: dict[str, int | None]
+    logs: dict[str, str]
+    killed: list[str]
+    observed: Observation
+    wall_time_s: float
+    reports: dict = field(default_factory=dict)       # node -> its report() at exit
+    extra: dict = field(default_factory=dict)
+
+
+class Graph:
+    """The node graph as a context manager: start, wait for matching, run, stop.
+
+    ``overrides`` ({dotted name: value}) go to every node as ``-p name:=value`` (a node
+    ignores the ones it does not declare). ``nodes`` may be a subset (e.g. the seeker alone,
+    fed by a test publisher). ``observers`` defaults to 1 (this observer) + 1 with a recorder.
+    """
+
+    def __init__(self, param_files: Iterable[str], overrides: Mapping[str, Any] | None = None,
+                 mode: str = "lockstep", domain_id: int | None = None, observers: int | None = None,
+                 record_bag: str | None = None, log_dir: str | None = None, nodes: Iterable[str] = NODES,
+                 match_timeout: float = 20.0, env: Mapping[str, str] | None = None,
+                 run_metadata: Mapping[str, Any] | None = None):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
+        self.param_files = [os.path.abspath(p) for p in param_files]
+        self.overrides = dict(overrides or {})
+        self.mode = mode
+        self.domain_id = default_domain_id() if domain_id is None else int(domain_id)
+        self.record_bag = record_bag
+        self.observers = (1 + (1 if record_bag else 0)) if observers is None else int(observers)
+        self.nodes = tuple(nodes)
+        self.match_timeout = float(match_timeout)
+        self.log_dir = log_dir or tempfile.mkdtemp(prefix="deadzone-graph-")
+        os.makedirs(self.log_dir, exist_ok=True)
+        self.extra_env = dict(env or {})
+        self.run_metadata = dict(run_metadata or {})
+        params = load_parameter_files(self.param_files)
+        params.update(self.overrides)
+        self.config = build_config(params)
+        self.parameters = self.config.parameters
+        self.sample_time = self.config.sample_time
+        self.steps = self.config.steps
+        self.processes: dict[str, subprocess.Popen] = {}
+        self._log_files: dict[str, Any] = {}
+        self.observer: _Observer | None = None
+        self._started_at = None
+        self._result: GraphResult | None = None
+
+    # -- environment and commands ------------------------------------------------------------
+    def environment(self) -> dict[str, str]:
+        env = dict(os.environ)
+        env.update(self.extra_env)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env["ROS_DOMAIN_ID"] = str(self.domain_id)
+        env["PYTHONUNBUFFERED"] = "1"
+        env[PARENT_PID_ENV] = str(os.getpid())     # the nodes exit when this process is gone
+        env[REPORT_DIR_ENV] = self.log_dir         # <node>.report.json at exit
+        env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+        return env
+
+    def command(self, node: str) -> list[str]:
+        cmd = [find_executable(node), "--ros-args"]
+        for path in self.param_files:
+            cmd += ["--params-file", path]
+        sim = self.mode == "lockstep"
+        node_params = {"mode": self.mode, "observers": self.observers, "match_timeout": self.match_timeout}
+        if node != "plant":
+            node_params["use_sim_time"] = sim
+        for name, value in {**self.overrides, **node_params}.items():
+            cmd += ["-p", f"{name}:={yaml_value(value)}"]
+        return cmd
+
+    def recorder_command(self) -> list[str]:
+        meta = {"mode": self.mode, "param_files": self.param_files, "overrides": self.overrides,
+                **self.run_metadata}
+        return [find_executable("recorder"), "--ros-args", "-p", f"bag_path:={self.record_bag}",
+                "-p", f"use_sim_time:={'true' if self.mode == 'lockstep' else 'false'}",
+                "-p", f"run_metadata:={json.dumps(json.dumps(meta, default=str))}"]
+
+    # -- life cycle ----------------------------------------------------------------------------
+    def __enter__(self) -> "Graph":
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._result is None:
+            self.stop()
+
+    def _spawn(self, name: str, cmd: list[str]) -> None:
+        log = open(os.path.join(self.log_dir, f"{name}.log"), "w", encoding="utf-8")
+        self._log_files[name] = log
+        self.processes[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                                stdin=subprocess.DEVNULL, env=self.environment(),
+                                                start_new_session=True)
+
+    def start(self) -> None:
+        """Start the observer and the node processes, then wait until the graph is matched."""
+        self.observer = Observer(self.domain_id, self.mode)
+        try:
+            if self.record_bag:
+                self._spawn("recorder", self.recorder_command())
+            for node in self.nodes:
+                self._spawn(node, self.command(node))
+            self.wait_until_matched()
+        except BaseException:
+            self.stop()
+            raise
+        self._started_at = time.monotonic()
+
+    def expected_edges(self) -> dict[str, tuple[str, tuple[str, ...]]]:
+        """topic -> (publisher, subscribers) among the nodes this graph runs."""
+        return {topic.name: (publisher, subscribers)
+                for topic, publisher, subscribers in iter_edges(self.mode, self.nodes)}
+
+    def wait_until_matched(self) -> None:
+        deadline = time.monotonic() + self.match_timeout
+        edges = self.expected_edges()
+        while True:
+            self.raise_if_failed()
+            missing = self.observer.missing_matches(edges)
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise GraphError(f"graph not matched within {self.match_timeout:g} s (domain {self.domain_id}); "
+                                 f"missing: {', '.join(missing)}\n{self.log_tails()}")
+            time.sleep(0.05)
+
+    def exited(self) -> dict[str, int]:
+        return {name: proc.poll() for name, proc in self.processes.items() if proc.poll() is not None}
+
+    def raise_if_failed(self) -> None:
+        dead = self.exited()
+        if dead:
+            codes = ", ".join(f"{n} exited {c}" for n, c in dead.items())
+            raise GraphError(f"{codes}\n{self.log_tails(dead)}")
+
+    def log_text(self, name: str) -> str:
+        try:
+            with open(os.path.join(self.log_dir, f"{name}.log"), encoding="utf-8", errors="replace") as fh:
+                return fh.read()
+        except OSError:
+            return ""
+
+    def report(self, name: str) -> dict | None:
+        """The JSON report node ``name`` wrote at exit (None if it wrote none)."""
+        try:
+            with open(os.path.join(self.log_dir, f"{name}.report.json"), encoding="utf-8") as fh:
+                return json.load(fh)
+        except (OSError, ValueError):
+            return None
+
+    def log_tails(self, names: Iterable[str] | None = None) -> str:
+        names = list(names) if names is not None else list(self.processes)
+        return "\n".join(f"--- {n} log (tail) ---\n{tail(self.log_text(n))}" for n in names)
+
+    # -- running -------------------------------------------------------------------------------
+    def sim_time(self) -> float:
+        """Simulated time reached: steps seen on /theta × Ts."""
+        return self.observer.count("/theta") * self.sample_time
+
+    def lockstep_done(self) -> bool:
+        """All N steps observed: θ, the seeker's answer to the last θ, and u(N), δ(N)."""
+        steps = self.steps
+        return all(self.observer.count(topic.name) >= steps + topic.per_step_extra
+                   for topic in topics_for(self.mode) if topic.series)
+
+    def run(self, sim_duration: float | None = None, wall_duration: float | None = None,
+            until: Callable[[], bool] | None = None, timeout: float | None = None,
+            progress: Callable[["Graph"], None] | None = None, progress_interval: float = 2.0,
+            stall_s: float = 15.0) -> str:
+        """Block until the condition holds; returns why it returned.
+
+        Default: lockstep until the plant's ``t_end`` is fully observed, real time for
+        ``t_end`` of wall time. Returns early: 'plant exited' if the plant stops (tilt limit),
+        'stalled' if a lockstep graph delivered nothing for ``stall_s``, 'timeout'.
+        """
+        start = time.monotonic()
+        if until is None:
+            if sim_duration is not None:
+                target = int(round(sim_duration / self.sample_time))
+                until = lambda: self.observer.count("/theta") >= target  # noqa: E731
+            elif wall_duration is not None:
+                until = lambda: time.monotonic() - start >= wall_duration  # noqa: E731
+            elif self.mode == "lockstep":
+                until = self.lockstep_done
+            else:
+                wall = self.steps * self.sample_time
+                until = lambda: time.monotonic() - start >= wall  # noqa: E731
+        last_progress = start
+        last_total, last_change = -1, start
+        while True:
+            if until():
+                return "done"
+            total = sum(self.observer.counts.values())
+            if total != last_total:
+                last_total, last_change = total, time.monotonic()
+            elif self.mode == "lockstep" and time.monotonic() - last_change > stall_s:
+                return "stalled"
+            if "plant" in self.processes and self.processes["plant"].poll() is not None:
+                time.sleep(0.3)    # let the last messages arrive
+                return "plant exited"
+            now = time.monotonic()
+            if timeout is not None and now - start > timeout:
+                return "timeout"
+            if progress is not None and now - last_progress >= progress_interval:
+                last_progress = now
+                progress(self)
+            time.sleep(0.02)
+
+    def stop(self, grace_s: float = 5.0) -> GraphResult:
+        """SIGINT every process group, wait up to ``grace_s`` (then SIGKILL); collect everything."""
+        if self._result is not None:
+            return self._result
+        if self.observer and self.mode == "lockstep":
+            self.observer.drain()              # an idle lockstep graph: take what is still queued
+        for proc in self.processes.values():
+            if proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + grace_s
+        killed = []
+        for name, proc in self.processes.items():
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                killed.append(name)
+                try:
+                    os.killpg(proc.pid, signal.SIGUSR1)     # faulthandler: its stacks go to its log
+                    time.sleep(0.5)
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                proc.wait()
+        for log in self._log_files.values():
+            log.close()
+        if self.observer:
+            self.observer.drain(timeout_s=2.0)
+        observed = self.observer.snapshot() if self.observer else Observation({}, {}, {}, np.zeros(0, np.int64), {}, None)
+        if self.observer:
+            self.observer.close()
+        wall = time.monotonic() - self._started_at if self._started_at else 0.0
+        self._result = GraphResult(
+            exit_codes={n: p.returncode for n, p in self.processes.items()},
+            logs={n: self.log_text(n) for n in self.processes}, killed=killed, observed=observed,
+            wall_time_s=wall, reports={n: r for n in self.processes if (r := self.report(n)) is not None})
+        return self._result

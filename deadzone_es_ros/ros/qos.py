@@ -1,0 +1,23 @@
+"""rclpy QoS profiles from the topology table's QoS descriptions."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..core.topology import BY_NAME, QosSpec
+
+_RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {"volatile": DurabilityPolicy.VOLATILE, "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}
+_HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
+
+
+def qos_profile(spec: QosSpec, depth: int | None = None) -> QoSProfile:
+    """The rclpy profile of ``spec``; ``depth`` overrides the history depth (a reader's depth
+    is local and not part of QoS matching, so a recorder may keep more)."""
+    return QoSProfile(reliability=_RELIABILITY[spec.reliability], durability=_DURABILITY[spec.durability],
+                      history=_HISTORY[spec.history], depth=spec.depth if depth is None else depth)
+
+
+def topic_qos(topic: str, depth: int | None = None) -> QoSProfile:
+    """The profile of a graph topic of the topology table."""
+    return qos_profile(BY_NAME[topic].qos, depth)
