@@ -17,7 +17,7 @@ import yaml
 
 from ..core.config import ExperimentConfig, build_config
 from ..core.errors import ConfigError
-from ..core.parameters import PARAMETERS
+from ..core.parameters import PARAMETERS, canonical_names
 
 
 def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
@@ -59,7 +59,7 @@ def load_parameter_files(paths: Iterable[str]) -> dict[str, Any]:
             raise ConfigError(f"cannot read configuration '{path}': {exc.strerror}") from None
         except UnicodeDecodeError:
             raise ConfigError(f"cannot read configuration '{path}': not a UTF-8 text file") from None
-        merged.update(parse_parameter_yaml(text, path))
+        merged.update(canonical_names(parse_parameter_yaml(text, path)))   # old names, per file
     return merged
 
 
