@@ -1,0 +1,1 @@
+"""The node processes: ``plant``, ``controller``, ``extremum_seeker`` and ``recorder``."""
