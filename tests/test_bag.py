@@ -1,4 +1,4 @@
-"""bag.py on synthetic data (no ROS): rosbag2/MCAP layout, both third-party readers, truncation."""
+"""io.bag on synthetic data (no ROS): rosbag2/MCAP layout, both third-party readers, truncation."""
 
 import json
 import os
@@ -10,15 +10,19 @@ import numpy as np
 import pytest
 import yaml
 
-from deadzone_es_ros.io.bag import (GRAPH_TOPICS, RECORDING_METADATA_NAME, ROSBAG2_METADATA_NAME, BagError,
-                                 BagReader, BagWriter, load_recorded_run, message_definition,
-                                 read_float_series, run_metadata_for, type_description_hash)
-from deadzone_es_ros.io.parameter_files import load_config, load_parameter_files
 from deadzone_es_ros.core.simulation import simulate
+from deadzone_es_ros.core.summary import run_summary
+from deadzone_es_ros.core.topology import TOPICS
+from deadzone_es_ros.io.bag import (GRAPH_TOPICS, RECORDING_METADATA_NAME, ROSBAG2_METADATA_NAME, BagError,
+                                    BagReader, BagWriter, message_definition, read_float_series,
+                                    run_metadata_for, type_description_hash)
+from deadzone_es_ros.io.parameter_files import load_config, load_parameter_files
+from deadzone_es_ros.io.recorded_run import load_recorded_run
 
 from .paths import PHYSICAL, ROOT
 
-DEADZONE_ES = os.path.join(os.path.dirname(sys.executable), "deadzone-es")
+DEADZONE_ES = [sys.executable, "-m", "deadzone_es_ros.cli"]
+GRAPH_TYPES = sorted({topic.type for topic in TOPICS})
 
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
 TYPESTORE = rosbags_typesys.get_typestore(rosbags_typesys.Stores.ROS2_JAZZY)
@@ -146,6 +150,48 @@ def test_type_hash_is_the_installed_type_description_hash():
     assert type_description_hash("rosgraph_msgs/msg/Clock").startswith("RIHS01_")
 
 
+def installed_interface_file(type_name, suffix):
+    """share/<pkg>/msg/<Type><suffix> of the interface packages installed with rclpy, or None."""
+    package, kind, name = type_name.split("/")
+    for prefix in (sys.prefix, *os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        candidate = os.path.join(prefix, "share", package, kind, name + suffix) if prefix else ""
+        if candidate and os.path.isfile(candidate):
+            return candidate
+    return None
+
+
+def msg_fields(text):
+    """The field and constant lines of .msg text, comments and blank lines dropped."""
+    lines = (line.split("#", 1)[0].strip() for line in text.splitlines())
+    return [line for line in lines if line]
+
+
+@pytest.mark.parametrize("type_name", GRAPH_TYPES + ["std_msgs/msg/Header", "builtin_interfaces/msg/Time"])
+def test_rosbags_schema_and_hash_agree_with_the_installed_interface_files(type_name):
+    """rosbags' typestore gives the RIHS01 hash rosidl generated (share/<pkg>/msg/<Type>.json)
+    and the fields of the installed .msg file (without its comments)."""
+    description = installed_interface_file(type_name, ".json")
+    if description is None:
+        pytest.skip(f"{type_name}: no installed type description")
+    with open(description, encoding="utf-8") as handle:
+        hashes = {e["type_name"]: e["hash_string"] for e in json.load(handle)["type_hashes"]}
+    assert type_description_hash(type_name) == hashes[type_name]
+    with open(installed_interface_file(type_name, ".msg"), encoding="utf-8") as handle:
+        installed = handle.read()
+    own = message_definition(type_name).split("=" * 80 + "\n")[0]
+    assert msg_fields(own) == msg_fields(installed)
+
+
+def test_unknown_or_malformed_types_are_refused_with_a_bag_error(tmp_path):
+    with pytest.raises(BagError, match="not of the form"):
+        message_definition("Float64")
+    with pytest.raises(BagError, match="typestore"):
+        type_description_hash("no_such_pkg/msg/Thing")
+    with BagWriter(tmp_path / "unknown") as writer:
+        with pytest.raises(BagError, match="no_such_pkg/msg/Thing"):
+            writer.add_topic("/thing", "no_such_pkg/msg/Thing")
+
+
 @pytest.mark.parametrize("fraction", [0.97, 0.6, 0.3])
 def test_truncated_file_yields_the_written_prefix_and_says_where_it_stops(tmp_path, fraction):
     bag = tmp_path / "cut"
@@ -219,11 +265,9 @@ def simulated_bag(path, t_end=30.0, es_start=10.0, cut_fraction=None):
 
 
 def test_summary_from_a_bag_equals_the_summary_of_the_series_it_holds(tmp_path):
-    from deadzone_es_ros.cli.verbs.simulate import run_summary
-
     config, result = simulated_bag(tmp_path / "sim")
-    expected = run_summary(result)
-    proc = subprocess.run([DEADZONE_ES, "summarize", str(tmp_path / "sim"),
+    expected = run_summary(result.signals, config, result.wall_time_s, result.stopped_reason)
+    proc = subprocess.run([*DEADZONE_ES, "summarize", str(tmp_path / "sim"),
                            "--json", str(tmp_path / "s.json")], capture_output=True, text=True, cwd=ROOT,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -234,19 +278,21 @@ def test_summary_from_a_bag_equals_the_summary_of_the_series_it_holds(tmp_path):
             assert got[key] == expected[key], key
     run = load_recorded_run(tmp_path / "sim")
     np.testing.assert_array_equal(run["delta_hat"], result["delta_hat"])
+    assert run.config.parameters == config.parameters and run.steps == result.steps
+    assert run.wall_time_s is None                   # no recorder reception report in this bag
 
 
 def test_plot_of_a_truncated_bag_exits_nonzero_with_one_clear_line(tmp_path):
     simulated_bag(tmp_path / "cut", t_end=20.0, cut_fraction=0.5)
     png = tmp_path / "cut.png"
-    proc = subprocess.run([DEADZONE_ES, "plot", str(tmp_path / "cut"),
+    proc = subprocess.run([*DEADZONE_ES, "plot", str(tmp_path / "cut"),
                            "--out", str(png)], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode != 0
     assert "Traceback" not in proc.stderr
     assert "truncated after" in proc.stderr and "readable" in proc.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"       # the readable prefix is still drawn
 
-    proc = subprocess.run([DEADZONE_ES, "plot", str(tmp_path / "missing")],
+    proc = subprocess.run([*DEADZONE_ES, "plot", str(tmp_path / "missing")],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 2 and "does not exist" in proc.stderr and "Traceback" not in proc.stderr
 

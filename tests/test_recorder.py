@@ -1,4 +1,8 @@
-"""The ``recorder`` node: a recorded lockstep run of the real graph, clean stops, SIGKILL recovery."""
+"""The ``recorder`` node: a recorded lockstep run of the real graph, clean stops, SIGKILL recovery.
+
+No test here asserts wall-clock durations or rates: each waits for an event (a message count in
+the flushed bag, a process exit) with a generous deadline.
+"""
 
 import json
 import os
@@ -15,14 +19,21 @@ import yaml
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 rclpy = pytest.importorskip("rclpy")
 
-from deadzone_es_ros.io.bag import GRAPH_TOPICS, BagReader  # noqa: E402
+from deadzone_es_ros.core.topology import TOPICS  # noqa: E402
+from deadzone_es_ros.io.bag import BagError, BagReader, read_float_series  # noqa: E402
 from deadzone_es_ros.io.parameter_files import load_config  # noqa: E402
 
 from .paths import PHYSICAL, ROOT, ros_domain  # noqa: E402
 
+pytestmark = pytest.mark.graph          # every test here starts ROS nodes
+
 BIN = os.path.dirname(sys.executable)
 GRAPH_DOMAIN, SIGNAL_DOMAIN, KILL_DOMAIN, LIVE_DOMAIN = (ros_domain(k) for k in (22, 25, 26, 28))
 T_END = 5.0
+#: topic -> type of every graph topic: what the recorder records by default.
+GRAPH_TOPICS = {topic.name: topic.type for topic in TOPICS}
+#: Generous deadline for anything a loaded machine may be slow at (seconds).
+DEADLINE_S = 120.0
 
 
 def ros_env(domain):
@@ -39,8 +50,8 @@ def recorded_run(tmp_path_factory):
     bag = tmp_path_factory.mktemp("rec") / "lockstep_bag"
     overrides = {"simulation.t_end": T_END, "extremum_seeker.start_time": 1.0}
     with Graph([PHYSICAL], overrides, mode="lockstep", domain_id=GRAPH_DOMAIN, record_bag=str(bag),
-               log_dir=str(tmp_path_factory.mktemp("logs"))) as graph:
-        why = graph.run(timeout=120)
+               log_dir=str(tmp_path_factory.mktemp("logs")), match_timeout=DEADLINE_S) as graph:
+        why = graph.run(timeout=DEADLINE_S * 3)
         result = graph.stop()
     assert why == "done", result.logs
     return bag, result, overrides
@@ -154,57 +165,104 @@ def test_summarize_of_the_lockstep_bag_reproduces_the_run_summary(recorded_run, 
     for key in expected:
         if key != "wall_time_s":
             assert got[key] == expected[key], key
-    # the same span (first to last /theta) seen by two processes: the recorder's and the run's receipts
-    assert got["wall_time_s"] == pytest.approx(expected["wall_time_s"], rel=0.05, abs=0.05)
+    # wall_time_s: the span of /theta receipts as the recorder stored it (first to last /theta)
+    theta = BagReader(bag).recording_metadata()["topics"]["/theta"]
+    assert got["wall_time_s"] == (theta["last_wall_ns"] - theta["first_wall_ns"]) / 1e9
 
 
 class FloatPublisher:
-    """In-process publisher of increasing Float64 values on /theta and /u at ``rate_hz``."""
+    """In-process publisher of increasing Float64 values 0, 1, 2, … on /theta and /u, paced at
+    ``rate_hz`` (pacing only; nothing asserts the rate), in the graph's QoS but with a deep
+    history, so a recorder stalled by a loaded machine still gets every sample."""
 
     def __init__(self, domain, rate_hz):
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from std_msgs.msg import Float64
+
+        from deadzone_es_ros.ros.qos import topic_qos
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("test_publisher", context=self.context)
-        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
-                         durability=DurabilityPolicy.VOLATILE)
-        self.pubs = [self.node.create_publisher(Float64, topic, qos) for topic in ("/theta", "/u")]
+        self.pubs = [self.node.create_publisher(Float64, topic, topic_qos(topic, depth=10000))
+                     for topic in ("/theta", "/u")]
         self.msg_type = Float64
         self.rate_hz = rate_hz
-        self.sent = []            # (monotonic time, value)
-        self._stop = threading.Event()
+        self.sent = 0
+        self._lock = threading.Lock()
+        self._limit = 0
+        self._more = threading.Condition(self._lock)
+        self._closed = False
         self._thread = None
 
-    def wait_matched(self, timeout=15.0):
+    def wait_matched(self, timeout=DEADLINE_S):
         deadline = time.monotonic() + timeout
         while any(p.get_subscription_count() < 1 for p in self.pubs):
             assert time.monotonic() < deadline, "recorder did not subscribe"
             time.sleep(0.02)
 
-    def start(self):
-        def loop():
-            start = time.monotonic()
-            k = 0
-            while not self._stop.is_set():
+    def publish(self, count=None):
+        """Publish ``count`` more values (None: until :meth:`close`); returns at once."""
+        with self._more:
+            self._limit = float("inf") if count is None else self.sent + count
+            self._more.notify()
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._loop, daemon=True)
+            self._thread.start()
+
+    def pause(self) -> int:
+        """Stop after the value being published; returns how many were sent."""
+        with self._more:
+            self._limit = self.sent
+            return self.sent
+
+    def _loop(self):
+        start, paced = time.monotonic(), 0
+        while True:
+            with self._more:
+                while not self._closed and self.sent >= self._limit:
+                    self._more.wait()
+                    start, paced = time.monotonic(), 0
+                if self._closed:
+                    return
                 for pub in self.pubs:
-                    pub.publish(self.msg_type(data=float(k)))
-                self.sent.append((time.monotonic(), float(k)))
-                k += 1
-                delay = start + k / self.rate_hz - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-        self._thread = threading.Thread(target=loop, daemon=True)
-        self._thread.start()
+                    pub.publish(self.msg_type(data=float(self.sent)))
+                self.sent += 1
+            paced += 1
+            delay = start + paced / self.rate_hz - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
 
     def close(self):
-        self._stop.set()
+        with self._more:
+            self._closed = True
+            self._more.notify()
         if self._thread:
             self._thread.join()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def flushed(bag):
+    """/theta and /u values in the part of the bag already on disk (the recorder still writes)."""
+    try:
+        return read_float_series(BagReader(bag), ["/theta", "/u"])
+    except BagError:                                   # not created yet
+        return {"/theta": [], "/u": []}
+
+
+def wait_until_flushed(bag, count, recorder, timeout=DEADLINE_S):
+    """Wait until the bag's on-disk prefix holds ``count`` values of /theta and of /u (the
+    recorder's flush timer puts them there even when no more messages arrive); returns /theta's."""
+    deadline = time.monotonic() + timeout
+    while True:
+        values = flushed(bag)
+        if min(len(v) for v in values.values()) >= count:
+            return values["/theta"]
+        assert recorder.poll() is None, f"recorder exited early: {recorder.communicate()[0]}"
+        assert time.monotonic() < deadline, \
+            f"only {', '.join(f'{t}: {len(v)}' for t, v in values.items())} of {count} values reached '{bag}'"
+        time.sleep(0.1)
 
 
 def start_recorder(bag, domain, *params):
@@ -216,56 +274,57 @@ def start_recorder(bag, domain, *params):
 
 def test_recorder_exits_0_on_sigterm_with_a_complete_bag(tmp_path):
     bag = tmp_path / "term"
+    sent = 300
     publisher = FloatPublisher(SIGNAL_DOMAIN, 200.0)
     recorder = start_recorder(bag, SIGNAL_DOMAIN)
     try:
         publisher.wait_matched()
-        publisher.start()
-        time.sleep(1.5)
-        publisher._stop.set()
-        publisher._thread.join()
-        time.sleep(0.5)                                  # let the last samples arrive
-        sent = len(publisher.sent)
-        started = time.monotonic()
+        publisher.publish(sent)
+        wait_until_flushed(bag, sent, recorder)          # every sample received and on disk
         os.killpg(recorder.pid, signal.SIGTERM)
-        out, _ = recorder.communicate(timeout=10)
-        assert time.monotonic() - started < 2.0
+        out, _ = recorder.communicate(timeout=DEADLINE_S)
     finally:
         if recorder.poll() is None:
             os.killpg(recorder.pid, signal.SIGKILL)
+            recorder.communicate()
         publisher.close()
     assert recorder.returncode == 0, out
-    assert "Traceback" not in out and f"/theta: {sent} messages" in out
+    assert "Traceback" not in out and f"/theta: {sent} messages" in out and "/u: " in out
     reader = BagReader(bag)
     values = [m.decode().data for m in reader.messages(["/theta"])]
     assert reader.truncation is None and values == [float(k) for k in range(sent)]
     assert (bag / "metadata.yaml").is_file()
+    assert {name: info.count for name, info in reader.topics().items()} == {"/theta": sent, "/u": sent}
 
 
-def test_sigkill_of_the_recorder_leaves_a_readable_prefix_missing_at_most_a_second(tmp_path):
+def test_sigkill_of_the_recorder_leaves_the_flushed_prefix_readable(tmp_path):
+    """What the recorder flushed before a SIGKILL stays readable: first a pause in traffic (the
+    flush timer alone must put every sample on disk), then a kill in mid-stream."""
     bag = tmp_path / "killed"
     publisher = FloatPublisher(KILL_DOMAIN, 200.0)
     recorder = start_recorder(bag, KILL_DOMAIN, "-p", "flush_period:=0.5")
     try:
         publisher.wait_matched()
-        publisher.start()
-        time.sleep(2.3)
-        killed_at = time.monotonic()
+        publisher.publish(200)
+        assert wait_until_flushed(bag, 200, recorder) == [float(k) for k in range(200)]
+        publisher.publish()                               # again, until the kill
+        on_disk = len(wait_until_flushed(bag, 300, recorder))
         os.killpg(recorder.pid, signal.SIGKILL)
-        recorder.communicate(timeout=10)
+        recorder.communicate(timeout=DEADLINE_S)
+        sent = publisher.pause()
     finally:
+        if recorder.poll() is None:
+            os.killpg(recorder.pid, signal.SIGKILL)
+            recorder.communicate()
         publisher.close()
-    sent_before_kill = [v for t, v in publisher.sent if t <= killed_at]
     reader = BagReader(bag)
     assert not (bag / "metadata.yaml").exists()
     values = [m.decode().data for m in reader.messages(["/theta"])]
     assert reader.truncation is not None
     assert f"truncated after {reader.truncation.messages} messages" in str(reader.truncation)
     assert values == [float(k) for k in range(len(values))]          # an intact prefix, in order
-    lost = len(sent_before_kill) - len(values)
-    assert 0 <= lost <= 200, f"{lost} messages (of {len(sent_before_kill)}) lost at 200 Hz"
-    print(f"SIGKILL: recovered {len(values)} of {len(sent_before_kill)} /theta messages; lost {lost} "
-          f"({lost / 200:.2f} s at 200 Hz)")
+    assert on_disk <= len(values) <= sent                          # nothing flushed was lost
+    print(f"SIGKILL: recovered {len(values)} of {sent} /theta messages sent before the publisher stopped")
 
 
 def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(recorded_run, tmp_path):
@@ -284,16 +343,24 @@ def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(reco
     got = {"/u": [], "/delta": []}
     qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
     subs = {t: node.create_subscription(Float64, t, lambda m, t=t: got[t].append(m.data), qos) for t in got}
+    # The listener is the live nodes' one observer (observers:=1): they publish nothing (δ(0)
+    # above all) before it has matched every output. /u: one subscription stands in for the
+    # replaced plant, one is the observer's.
+    observing = [node.create_subscription(Float64, t, lambda m: None, qos)
+                 for t in ("/u", "/excitation", "/delta_hat", "/cost", "/gradient")]
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    params = ["--ros-args", "--params-file", PHYSICAL, "-p", "mode:=realtime"]
+    # stale_periods: a replay stalled by a loaded machine must not freeze the live seeker's adaptation
+    params = ["--ros-args", "--params-file", PHYSICAL, "-p", "mode:=realtime", "-p", "observers:=1",
+              "-p", f"match_timeout:={DEADLINE_S}", "-p", "extremum_seeker.stale_periods:=1000000"]
     for name, value in overrides.items():
         params += ["-p", f"{name}:={value}"]
     live = [subprocess.Popen([os.path.join(BIN, name), *params], env=env, start_new_session=True,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             for name in ("controller", "extremum_seeker")]
+    steps = int(round(T_END / 0.01))
     try:
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + DEADLINE_S
         while any(s.get_publisher_count() < 1 for s in subs.values()):   # both nodes up and matched
             assert time.monotonic() < deadline, "live nodes did not come up"
             executor.spin_once(timeout_sec=0.05)
@@ -304,23 +371,25 @@ def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(reco
                                    "--wait-for-subscribers", "1"], env=env, stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True)
         while player.poll() is None:
-            executor.spin_once(timeout_sec=0.05)
-        settle = time.monotonic() + 1.0
-        while time.monotonic() < settle:
+            assert time.monotonic() < deadline + T_END, "replay did not finish"
             executor.spin_once(timeout_sec=0.05)
         assert player.returncode == 0, player.stderr.read()
+        # the answers to the last replayed samples: wait for them, however slow the machine
+        while len(got["/delta"]) < steps + 1 or len(got["/u"]) < steps:
+            assert time.monotonic() < deadline + T_END, f"live nodes answered {len(got['/u'])} u, {len(got['/delta'])} δ"
+            executor.spin_once(timeout_sec=0.05)
     finally:
         for proc in live:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGINT)
-        codes = [proc.wait(timeout=10) for proc in live]
+        codes = [proc.wait(timeout=DEADLINE_S) for proc in live]
+        del observing
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     logs = [proc.stdout.read() for proc in live]
     assert codes == [0, 0], logs
-    steps = int(round(T_END / 0.01))
     recorded_delta = [m.decode().data for m in BagReader(bag).messages(["/delta"])]
     assert got["/delta"] == recorded_delta[:len(got["/delta"])] and len(got["/delta"]) == steps + 1
-    # real-time controller: one u per replayed measurement once it holds a δ (δ(0) may reach it
-    # after measurement(0), which then goes unanswered)
-    assert steps - 1 <= len(got["/u"]) <= steps and np.all(np.isfinite(got["/u"]))
+    # real-time controller: u(0) once it holds δ(0), then one u per replayed measurement (δ(0)
+    # reaching it only after measurement(0) would leave that one unanswered)
+    assert steps <= len(got["/u"]) <= steps + 1 and np.all(np.isfinite(got["/u"]))

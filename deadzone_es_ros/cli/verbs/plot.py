@@ -11,7 +11,8 @@ HELP = "draw Fig 4.5-style panels from a bag"
 import os
 import sys
 
-from ...io.bag import BagError, load_recorded_run
+from ...io.bag import BagError
+from ...io.recorded_run import load_recorded_run
 from ..errors import CliError
 from ...io.plotting import plot_run
 

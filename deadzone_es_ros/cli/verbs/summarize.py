@@ -13,7 +13,8 @@ HELP = "compute the run summary from a bag alone"
 import json
 import sys
 
-from ...io.bag import BagError, load_recorded_run
+from ...io.bag import BagError
+from ...io.recorded_run import load_recorded_run
 from ..errors import CliError
 from ...core.summary import run_summary
 from ._common import write_json

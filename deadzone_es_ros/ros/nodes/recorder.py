@@ -1,4 +1,4 @@
-"""``recorder``: record graph topics into a rosbag2/MCAP bag (``deadzone_es_ros.bag``).
+"""``recorder``: record graph topics into a rosbag2/MCAP bag (:mod:`deadzone_es_ros.io.bag`).
 
 Like ``ros2 bag record -s mcap``: subscriptions take the serialized CDR bytes (``raw=True``)
 and write them as received; ``log_time`` = receive time and ``publish_time`` = the DDS source
@@ -14,14 +14,13 @@ In lockstep the graph nodes wait for ``observers`` extra subscribers: this node 
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -30,35 +29,29 @@ from rclpy._rclpy_pybind11 import RCLError  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
-                       ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from ...core.errors import ConfigError  # noqa: E402
-from ...io.bag import (DATA_QOS, GRAPH_TOPICS, RECORDING_METADATA_NAME, BagError, BagWriter,  # noqa: E402
-                       qos_profile, run_metadata_for, type_description_hash)
+from ...core.parameters import check_parameters  # noqa: E402
+from ...core.topology import BY_NAME, TOPICS  # noqa: E402
+from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, message_definition,  # noqa: E402
+                       qos_profile, run_metadata_for, topic_profiles, type_description_hash)
 from ...io.cdr import clock_stamp_ns  # noqa: E402
 from ...io.parameter_files import load_parameter_files  # noqa: E402
 from ..executor import make_executor  # noqa: E402
+from ..guards import SequenceTracker, sequence_number  # noqa: E402
+from ..message_types import UnknownMessageType, message_class  # noqa: E402
+from ..qos import topic_qos  # noqa: E402
 
+#: Every graph topic (topology table, /clock included): the default and the allowed ``topics``.
+RECORDABLE_TOPICS: tuple[str, ...] = tuple(topic.name for topic in TOPICS)
 #: Reader history depth: deeper than the publishers' 100 (depth is local, not part of QoS
 #: matching), so a recorder that falls behind a fast lockstep run for a while loses nothing.
+#: Every other policy is the topic's QoS of the topology table (all RELIABLE, /clock too, so
+#: every tick is recorded: recorded count = published count for every topic).
 READER_DEPTH = 10000
-#: Subscription QoS of the data topics (matching the publishers' RELIABLE, KEEP_LAST, VOLATILE).
-DATA_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=READER_DEPTH,
-                                   reliability=ReliabilityPolicy.RELIABLE,
-                                   durability=DurabilityPolicy.VOLATILE)
-#: /clock: RELIABLE like the plant's /clock writer (RELIABLE, KEEP_LAST 100), so every tick is
-#: recorded (recorded count = published count for every topic).
-CLOCK_SUBSCRIPTION_QOS = DATA_SUBSCRIPTION_QOS
 #: After SIGINT/SIGTERM: seconds spent taking already-queued messages (exit stays within 2 s).
 DRAIN_S = 1.2
-
-
-def message_class(type_name: str):
-    """The Python class of 'pkg/msg/Type'."""
-    package, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
 def _duration_ns(duration) -> int:
@@ -84,7 +77,10 @@ def offered_qos_dict(profile) -> dict:
 
 def complete_run_metadata(run: dict) -> dict:
     """Make the run record self-contained: the flat ``parameters`` (loaded from ``param_files``
-    + ``overrides`` when only those are given), model, seed, package version, git revision."""
+    + ``overrides`` when only those are given) with every parameter's effective value (defaults
+    filled in, old names renamed: the bag does not depend on later defaults), model, seed,
+    package version, git revision. Parameters that do not validate are stored as given (the
+    graph's nodes refuse them and say why)."""
     given = dict(run)
     params = given.get("parameters")
     if params is None and given.get("param_files"):
@@ -95,6 +91,10 @@ def complete_run_metadata(run: dict) -> dict:
         params.update(given.get("overrides") or {})
     if params is None:
         return given
+    try:
+        params = check_parameters(params)
+    except ConfigError:
+        pass
     given.pop("parameters", None)
     mode = given.pop("mode", "unknown")
     return run_metadata_for(params, mode, **given)
@@ -102,14 +102,22 @@ def complete_run_metadata(run: dict) -> dict:
 
 @dataclass
 class TopicStats:
-    """Per-topic reception statistics (real time)."""
+    """Per-topic reception statistics (real time); sequence gaps as :class:`SequenceTracker`
+    counts them (the package's one definition)."""
 
-    count: int = 0
     first_wall_ns: int | None = None
     last_wall_ns: int | None = None
     max_gap_ns: int = 0
-    last_sequence: int | None = None
-    sequence_gaps: int = 0        # publication sequence numbers skipped (messages lost upstream)
+    sequence: SequenceTracker = field(default_factory=SequenceTracker)
+
+    @property
+    def count(self) -> int:
+        return self.sequence.count
+
+    @property
+    def sequence_gaps(self) -> int:
+        """Publication sequence numbers skipped (messages lost upstream)."""
+        return self.sequence.lost
 
     def on_message(self, wall_ns: int, sequence: int | None) -> None:
         if self.last_wall_ns is not None:
@@ -117,11 +125,7 @@ class TopicStats:
         else:
             self.first_wall_ns = wall_ns
         self.last_wall_ns = wall_ns
-        if sequence is not None and sequence > 0:
-            if self.last_sequence is not None and sequence > self.last_sequence + 1:
-                self.sequence_gaps += sequence - self.last_sequence - 1
-            self.last_sequence = sequence
-        self.count += 1
+        self.sequence.register(sequence)
 
 
 class Recorder(Node):
@@ -135,8 +139,8 @@ class Recorder(Node):
         described = lambda text, **extra: ParameterDescriptor(description=text, read_only=True, **extra)  # noqa: E731
         self.declare_parameter("bag_path", default_path, described(
             "bag directory to create (rosbag2 layout: metadata.yaml + <dir>_0.mcap); must not exist"))
-        self.declare_parameter("topics", list(GRAPH_TOPICS), described(
-            f"topics to record, a subset of: {', '.join(GRAPH_TOPICS)}"))
+        self.declare_parameter("topics", list(RECORDABLE_TOPICS), described(
+            f"topics to record, a subset of: {', '.join(RECORDABLE_TOPICS)}"))
         self.declare_parameter("run_metadata", "", described(
             "JSON object stored as the bag's 'deadzone_es_ros.run' metadata record"))
         from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -148,14 +152,20 @@ class Recorder(Node):
         except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
             raise BagError(f"parameter 'flush_period': must be a number of seconds in [0.01, 60] ({exc})") from None
         bag_path = self.get_parameter("bag_path").value or default_path
-        topics = list(self.get_parameter("topics").value or GRAPH_TOPICS)
+        topics = list(self.get_parameter("topics").value or RECORDABLE_TOPICS)
         flush_period = float(self.get_parameter("flush_period").value)
         if flush_period <= 0:
             raise BagError(f"parameter 'flush_period' must be > 0, got {flush_period}")
-        unknown = [t for t in topics if t not in GRAPH_TOPICS]
+        unknown = [t for t in topics if t not in BY_NAME]
         if unknown:
             raise BagError(f"parameter 'topics': {', '.join(unknown)} not graph topics "
-                           f"({', '.join(GRAPH_TOPICS)})")
+                           f"({', '.join(RECORDABLE_TOPICS)})")
+        try:
+            classes = {topic: message_class(BY_NAME[topic].type) for topic in topics}
+        except UnknownMessageType as exc:
+            raise BagError(f"parameter 'topics': {exc}") from None
+        # schemas now, not in the first message's callback (and an unknown type fails here)
+        self._definitions = {topic: message_definition(BY_NAME[topic].type) for topic in topics}
         run_text = self.get_parameter("run_metadata").value
         run = None
         if run_text:
@@ -176,9 +186,9 @@ class Recorder(Node):
         self._sim_now_ns: int | None = None
         self._recording_subscriptions = []
         for topic in topics:
-            qos = CLOCK_SUBSCRIPTION_QOS if topic == "/clock" else DATA_SUBSCRIPTION_QOS
             self._recording_subscriptions.append(self.create_subscription(
-                message_class(GRAPH_TOPICS[topic]), topic, self._callback_for(topic), qos, raw=True))
+                classes[topic], topic, self._callback_for(topic), topic_qos(topic, depth=READER_DEPTH),
+                raw=True))
         self._flush_timer = self.create_timer(flush_period / 2, self.bag.flush,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(topics)} topics to '{self.bag.path}'"
@@ -191,7 +201,7 @@ class Recorder(Node):
 
     def _register(self, topic: str, query_graph: bool = True) -> None:
         """Create the bag topic with the QoS and type hash its publishers offer (as rosbag2 does)."""
-        type_name = GRAPH_TOPICS[topic]
+        type_name = BY_NAME[topic].type
         offers = self.get_publishers_info_by_topic(topic) if query_graph else []
         profiles = [offered_qos_dict(info.qos_profile) for info in offers]
         hashes = {str(info.topic_type_hash) for info in offers}
@@ -199,14 +209,14 @@ class Recorder(Node):
         if digest.startswith("RIHS-1") or set(digest.partition("_")[2]) <= {"0"}:
             digest = type_description_hash(type_name)
         if not profiles:
-            profiles = [DATA_QOS]     # what the graph's publishers offer (/clock included)
-        self.bag.add_topic(topic, type_name, profiles, digest)
+            profiles = topic_profiles(topic)     # what the graph's publishers offer (topology table)
+        self.bag.add_topic(topic, type_name, profiles, digest, definition=self._definitions[topic])
 
     def on_message(self, topic: str, data: bytes, info: dict | None) -> None:
         wall_ns = time.time_ns()
         if not self.bag.has_topic(topic):
             self._register(topic)
-        sequence = info.get("publication_sequence_number") if info else None
+        sequence = sequence_number(info)
         if self.use_sim_time:
             if topic == "/clock":
                 self._sim_now_ns = clock_stamp_ns(data)
