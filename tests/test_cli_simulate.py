@@ -30,9 +30,14 @@ def test_simulate_writes_series_png_and_a_summary_with_the_documented_keys(tmp_p
     assert summary["theta_amplitude_initial"] == pytest.approx(0.094, abs=0.002)
     png = (out / "run.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    with open(out / "series.csv", encoding="utf-8") as handle:
+        header = handle.readline().strip()
+    assert header == "t,theta,u,delta,delta_hat,cost,gradient"
+    columns = header.split(",")
     series = np.loadtxt(out / "series.csv", delimiter=",", skiprows=1)
-    assert series.shape == (30_000, 8)
-    assert series[-1, 5] == pytest.approx(summary["delta_hat_final"], abs=1e-15)
+    assert series.shape == (summary["steps"], len(columns))                  # one row per step
+    assert np.array_equal(series[:, 0], np.arange(summary["steps"]) * 0.01)  # t_k = k Ts
+    assert series[-1, columns.index("delta_hat")] == summary["delta_hat_final"]
 
 
 def test_es_start_minus_one_keeps_delta_hat_fixed_and_reports_no_convergence(tmp_path):

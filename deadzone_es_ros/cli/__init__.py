@@ -14,12 +14,13 @@ import argparse
 import sys
 
 from .errors import CliError, ConfigError
-from .verbs import (bench, monitor, params, plot, replay, reproduce, run, simulate,  # noqa: F401
-                    summarize)
+from .verbs import (bench, identify, monitor, params, plot, replay, reproduce, run, simulate,  # noqa: F401
+                    study, summarize)
 
 #: verb name -> module, in the order ``deadzone-es --help`` lists them.
 VERBS = {module.__name__.rsplit(".", 1)[1]: module
-         for module in (simulate, run, params, reproduce, bench, replay, monitor, plot, summarize)}
+         for module in (simulate, run, params, reproduce, bench, study, replay, monitor, plot, summarize,
+                        identify)}
 
 
 def build_parser() -> argparse.ArgumentParser:

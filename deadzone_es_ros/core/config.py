@@ -58,6 +58,21 @@ class ExtremumSeekerConfig:
     mopp_fill: str
     stale_periods: int
     sample_time: float
+    # -- estimators beyond the thesis (core/estimators.py); defaults = the parameter table's --
+    auto_tune: int = 0                # 1: limit-cycle period and J(δ̂0) measured from θ before ES start
+    auto_window: int = 1000           # samples of θ before the start the auto-tuning looks at
+    highpass_ratio: float = 0.5       # hpf: high-pass cutoff / dither frequency
+    lowpass_ratio: float = 0.5        # hpf, newton: low-pass cutoff / dither frequency
+    riccati_rate: float = 0.5         # newton: Riccati filter rate / dither frequency
+    gamma_max: float = 100.0          # newton: bound on the inverse-Hessian estimate
+    lsq_window: int = 0               # lsq: regression window [samples]; 0 = L
+    hold_period: int = 0              # secant: hold period P [samples]; 0 = N (or measured: auto_tune)
+    hold_settle: float = 0.5          # secant: settling part of a hold [periods P]
+    hold_measure: int = 1             # secant: measuring part of a hold [whole periods P]
+    hold_tolerance: float = 0.0       # secant: > 0: measure blocks until two agree this closely
+    hold_max: int = 8                 # secant: at most this many measuring blocks per hold
+    probe_step: float = 0.5           # secant: first probe δ̂0 + h
+    step_limit: float = 2.0           # secant: largest move of δ̂ per hold
 
     @property
     def stale_after_s(self) -> float:
@@ -130,7 +145,15 @@ def _seeker_config(v: Mapping[str, Any]) -> ExtremumSeekerConfig:
         gain=v["extremum_seeker.gain"], phase=v["extremum_seeker.phase"], cost_window=window,
         start_step=start_step, delta_hat_initial=initial, delta_hat_min=low, delta_hat_max=high,
         mopp_fill=v["extremum_seeker.mopp_fill"], stale_periods=v["extremum_seeker.stale_periods"],
-        sample_time=v["sample_time"])
+        sample_time=v["sample_time"],
+        auto_tune=v["extremum_seeker.auto_tune"],
+        auto_window=steps_for(v["extremum_seeker.auto_window"], v["sample_time"]),
+        highpass_ratio=v["extremum_seeker.highpass_ratio"], lowpass_ratio=v["extremum_seeker.lowpass_ratio"],
+        riccati_rate=v["extremum_seeker.riccati_rate"], gamma_max=v["extremum_seeker.gamma_max"],
+        lsq_window=v["extremum_seeker.lsq_window"], hold_period=v["extremum_seeker.hold_period"],
+        hold_settle=v["extremum_seeker.hold_settle"], hold_measure=v["extremum_seeker.hold_measure"],
+        hold_tolerance=v["extremum_seeker.hold_tolerance"], hold_max=v["extremum_seeker.hold_max"],
+        probe_step=v["extremum_seeker.probe_step"], step_limit=v["extremum_seeker.step_limit"])
 
 
 __all__ = ["ConfigError", "PlantConfig", "ControllerConfig", "ExtremumSeekerConfig", "ExperimentConfig",

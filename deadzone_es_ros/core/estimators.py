@@ -118,6 +118,401 @@ class MoppEstimator:
         self._window.clear()
 
 
+def _lowpass_coefficient(ratio: float, period: int) -> float:
+    """Forward-Euler coefficient of a first-order low-pass at ``ratio`` times the dither
+    frequency 1/L: α = 1 − exp(−2π·ratio/L), in (0, 1)."""
+    return float(-np.expm1(-2.0 * np.pi * ratio / period))
+
+
+class HighPassEstimator:
+    """Classic ES demodulation (Krstić–Wang style), discrete: high-pass J, multiply by the
+    demodulation signal, low-pass the product.
+
+    η(k+1) = η(k) + α_h (J(k) − η(k)) (the DC part of J), x(k) = (2/a²) d2(k) (J(k) − η(k)),
+    ξ(k+1) = ξ(k) + α_l (x(k) − ξ(k)). The 2/a² scaling makes ξ ≈ dJ/dδ (for a phase-aligned
+    d2), so K is a rate [δ per sample per unit slope], independent of a. The filter states
+    follow J from k = 0 (as MOPP's ``continuous`` window); ``activate`` keeps them,
+    ``reset`` clears them.
+    """
+
+    def __init__(self, config: "ExtremumSeekerConfig", batch: int, dither: Dither):
+        self.dither = dither
+        self.phase = config.phase
+        self.alpha_high = _lowpass_coefficient(config.highpass_ratio, config.period)
+        self.alpha_low = _lowpass_coefficient(config.lowpass_ratio, config.period)
+        self._scale = 2.0 / (dither.amplitude * dither.amplitude)
+        self._mean = np.zeros(batch)
+        self._xi = np.zeros(batch)
+        self._primed = False
+
+    def estimate(self, k: int, cost: np.ndarray, delta: np.ndarray, active: bool) -> np.ndarray:
+        if not self._primed:                       # start the DC estimate at J, not at 0
+            self._mean = cost.copy()
+            self._primed = True
+        high = cost - self._mean
+        self._mean = self._mean + self.alpha_high * high
+        product = self._scale * self.dither.demodulation(k, self.phase) * high
+        self._xi = self._xi + self.alpha_low * (product - self._xi)
+        return self._xi.copy()
+
+    def activate(self) -> None:
+        pass
+
+    def reset(self) -> None:
+        self._mean[:] = 0.0
+        self._xi[:] = 0.0
+        self._primed = False
+
+
+class NewtonEstimator(HighPassEstimator):
+    """Newton-based ES (after Ghaffari, Krstić & Nešić, Automatica 2012), discrete.
+
+    Gradient G and Hessian H are demodulated from the high-passed J with
+    M(k) = (2/a) c(k) and N(k) = (16/a²)(c(k)² − 1/2), c(k) = cos(2π(k − φ)/L), each low-passed;
+    the inverse Hessian Γ follows the Riccati filter Γ ← Γ + α_r (Γ − Γ² H), clamped to
+    [0, gamma_max] (a V-shaped J has no Hessian away from its kink); ξ = Γ G, so the integrator
+    takes a Newton step at rate K [per sample].
+    """
+
+    def __init__(self, config: "ExtremumSeekerConfig", batch: int, dither: Dither):
+        super().__init__(config, batch, dither)
+        self.alpha_riccati = _lowpass_coefficient(config.riccati_rate, config.period)
+        self.gamma_max = config.gamma_max
+        self._gradient = np.zeros(batch)
+        self._hessian = np.zeros(batch)
+        self._gamma = np.full(batch, 1.0)
+        self.hessian = self._hessian          # published read-only views
+        self.gamma = self._gamma
+
+    def estimate(self, k: int, cost: np.ndarray, delta: np.ndarray, active: bool) -> np.ndarray:
+        if not self._primed:
+            self._mean = cost.copy()
+            self._primed = True
+        high = cost - self._mean
+        self._mean = self._mean + self.alpha_high * high
+        c = self.dither.demodulation(k, self.phase) / self.dither.amplitude
+        a = self.dither.amplitude
+        self._gradient = self._gradient + self.alpha_low * ((2.0 / a) * c * high - self._gradient)
+        self._hessian = self._hessian + self.alpha_low * (
+            (16.0 / (a * a)) * (c * c - 0.5) * high - self._hessian)
+        if active:
+            gamma = self._gamma + self.alpha_riccati * (self._gamma - self._gamma * self._gamma * self._hessian)
+            self._gamma = np.minimum(np.maximum(gamma, 0.0), self.gamma_max)
+        self.hessian, self.gamma = self._hessian, self._gamma
+        return self._gamma * self._gradient
+
+    def reset(self) -> None:
+        super().reset()
+        self._gradient[:] = 0.0
+        self._hessian[:] = 0.0
+        self._gamma[:] = 1.0
+
+
+class LeastSquaresEstimator:
+    """Slope of a least-squares line J ≈ c0 + ξ δ over a sliding window of W samples.
+
+    J(k) is paired with the δ applied φ samples earlier (the loop's delay, as MOPP's d2);
+    four running sums (Σx, Σy, Σxy, Σx²) make it O(1) per step. ξ is dJ/dδ itself (no a²/2),
+    so K is a rate [δ per sample per unit slope]. With ``auto_tune`` the window is rounded up
+    to whole limit-cycle periods (measured from θ before the start), so the limit cycle's own
+    ripple in J averages out of the fit. Windows fill from k = 0; ``reset`` empties them.
+    """
+
+    def __init__(self, config: "ExtremumSeekerConfig", batch: int, dither: Dither):
+        self.config = config
+        self.batch = batch
+        self.phase = config.phase
+        self._delays = np.zeros((batch, config.phase + 1))
+        self._meter = PeriodMeter(config, batch) if config.auto_tune else None
+        self._build(config.lsq_window or config.period)
+
+    def _build(self, window: int) -> None:
+        self.window = int(window)
+        self._sums = [MovingSum(self.window, self.batch) for _ in range(4)]
+        self._count = 0
+
+    def observe(self, k: int, theta: np.ndarray) -> None:
+        if self._meter is not None:
+            self._meter.push(theta)
+
+    def estimate(self, k: int, cost: np.ndarray, delta: np.ndarray, active: bool) -> np.ndarray:
+        i = k % self._delays.shape[1]
+        self._delays[:, i] = delta
+        x = self._delays[:, (k - self.phase) % self._delays.shape[1]]
+        sx, sy, sxy, sxx = (s.push(v) for s, v in zip(self._sums, (x, cost, x * cost, x * x)))
+        self._count = min(self._count + 1, self.window)
+        n = float(self._count)
+        variance = n * sxx - sx * sx
+        covariance = n * sxy - sx * sy
+        tiny = 1e-12 * np.maximum(n * sxx, 1e-300)
+        return np.where(variance > tiny, covariance / np.where(variance > tiny, variance, 1.0), 0.0)
+
+    def activate(self) -> None:
+        if self._meter is not None:
+            period = int(np.max(self._meter.periods(self.config.cost_window)))
+            base = self.config.lsq_window or self.config.period
+            window = max(period, int(np.ceil(base / period)) * period)
+            if window != self.window:
+                self._build(window)
+
+    def reset(self) -> None:
+        for s in self._sums:
+            s.clear()
+        self._delays[:] = 0.0
+        self._count = 0
+        if self._meter is not None:
+            self._meter.clear()
+
+
+class PeriodMeter:
+    """The last ``auto_window`` samples of θ per row, and what §3.2 asks to check from them
+    before designing the ES: the limit cycle's period (autocorrelation peak) and its RMS."""
+
+    def __init__(self, config: "ExtremumSeekerConfig", batch: int):
+        self.size = max(int(config.auto_window), 4)
+        self.buffer = np.zeros((batch, self.size))
+        self.count = 0
+        self.index = 0
+        self.min_period = max(10, config.cost_window // 5)
+
+    def clear(self) -> None:
+        self.buffer[:] = 0.0
+        self.count = 0
+        self.index = 0
+
+    def push(self, theta: np.ndarray) -> None:
+        self.buffer[:, self.index] = theta
+        self.index = (self.index + 1) % self.size
+        self.count = min(self.count + 1, self.size)
+
+    def recent(self) -> np.ndarray:
+        """The stored samples, oldest first, shape (batch, count)."""
+        ordered = np.roll(self.buffer, -self.index, axis=1)
+        return ordered[:, self.size - self.count:]
+
+    def periods(self, fallback: int) -> np.ndarray:
+        """Per row, the lag of the highest autocorrelation peak after its first zero crossing
+        (at least ``min_period`` samples, at most half the window); ``fallback`` where θ shows
+        no clear periodic motion (peak below 0.5, or no motion at all)."""
+        x = self.recent()
+        out = np.full(x.shape[0], int(fallback))
+        n = x.shape[1]
+        if n < 4 * self.min_period:
+            return out
+        x = 0.5 * (x[:, 1:] + x[:, :-1])          # no period-2 chatter (over-compensation's relay)
+        x = x - x.mean(axis=1, keepdims=True)
+        n = x.shape[1]
+        size = 1 << int(np.ceil(np.log2(2 * n)))
+        spectrum = np.fft.rfft(x, size, axis=1)
+        r = np.fft.irfft(spectrum * np.conj(spectrum), size, axis=1)[:, :n // 2]
+        for row in range(x.shape[0]):
+            if not r[row, 0] > 1e-300:
+                continue
+            rho = r[row] / r[row, 0]
+            negative = np.nonzero(rho < 0.0)[0]
+            if negative.size == 0:
+                continue
+            first = int(negative[0])
+            lag = first + int(np.argmax(rho[first:]))
+            if rho[lag] >= 0.5 and self.min_period <= lag < n // 2 - 1:
+                out[row] = lag
+        return out
+
+    def rms(self, samples: np.ndarray) -> np.ndarray:
+        """RMS of θ over the last ``samples[row]`` stored samples of each row (NaN if fewer)."""
+        x = self.recent()
+        out = np.full(x.shape[0], np.nan)
+        for row, m in enumerate(samples):
+            if 0 < m <= x.shape[1]:
+                out[row] = np.sqrt(np.mean(x[row, -int(m):] ** 2))
+        return out
+
+
+class SecantEstimator:
+    """Hold-and-measure ES for periodic steady states (in the spirit of Haring et al.'s
+    sampled-data PSS scheme): δ is held for whole limit-cycle periods, J measured, then δ̂ steps.
+
+    Each hold lasts S + M samples, S = ``hold_settle``·P to let the loop settle, then
+    M = ``hold_measure``·P over which J = RMS(θ) is measured (whole periods, so the limit cycle's
+    own ripple is gone). With ``hold_tolerance`` > 0 the hold goes on, block of M after block
+    of M, until two consecutive blocks agree within that relative tolerance (the periodic
+    steady state is reached; at most ``hold_max`` blocks): short where the loop settles at
+    once, long where a δ change leaves a slow transient (over-compensation). P is ``hold_period`` (0: the cost window N) or, with ``auto_tune``, the
+    period measured from θ before the start; J(δ̂0) is then also taken from that window, which
+    saves the first hold. After each hold the measured (δ, J) joins a short memory and δ̂ jumps
+    to where the secant through the nearest points reaches J = 0 — J is a V around δ* (the limit
+    cycle's amplitude is proportional to |δ* − δ̂|, on each side with its own slope), so two
+    points on one side locate δ* whatever the slopes are; with points on both sides the nearer
+    of the two one-sided estimates is taken. With a single point the next hold probes
+    δ̂ + ``probe_step`` (the only time δ differs from δ̂). Steps are bounded by ``step_limit``.
+
+    ξ(k) is the step δ̂ − δ̂_next on the sample a hold ends and 0 elsewhere, so K is the fraction
+    of the step taken (K = 1: the full secant step). It uses only θ (J) and the δ applied.
+    """
+
+    MEMORY = 6
+
+    def __init__(self, config: "ExtremumSeekerConfig", batch: int, dither: Dither):
+        self.config = config
+        self.batch = batch
+        self._meter = PeriodMeter(config, batch)
+        self._zero = np.zeros(batch)
+        self._theta = np.zeros(batch)
+        self.reset()
+
+    # -- the optional hooks of the interface ------------------------------------------------
+    def observe(self, k: int, theta: np.ndarray) -> None:
+        self._theta = theta
+        self._meter.push(theta)
+
+    def perturbation(self, k: int) -> np.ndarray:
+        return self.offset.copy()
+
+    # -- GradientEstimator ---------------------------------------------------------------------
+    def reset(self) -> None:
+        c = self.config
+        self.period = np.full(self.batch, int(c.hold_period or c.cost_window))
+        self.offset = np.zeros(self.batch)
+        self.points: list[list[tuple[float, float]]] = [[] for _ in range(self.batch)]
+        self.hold_index = np.zeros(self.batch)      # holds completed (published)
+        self._t = np.zeros(self.batch, dtype=int)
+        self._sum_sq = np.zeros(self.batch)
+        self._sum_delta = np.zeros(self.batch)
+        self._n = np.zeros(self.batch, dtype=int)
+        self._started = False
+        self._pre_delta = np.full(self.batch, np.nan)
+        self._meter.clear()
+        self._set_lengths()
+
+    def _set_lengths(self) -> None:
+        c = self.config
+        self._measure = np.maximum(self.period * c.hold_measure, 1)
+        self._settle = np.round(self.period * c.hold_settle).astype(int)
+        self._length = self._settle + self._measure
+        self._block_end = self._length.copy()
+        self._previous = np.full(self.batch, np.nan)
+        self._blocks = np.zeros(self.batch, dtype=int)
+
+    def _new_hold(self, row: int) -> None:
+        self._block_end[row] = self._length[row]
+        self._previous[row] = np.nan
+        self._blocks[row] = 0
+
+    def activate(self) -> None:
+        """Start (again): measure P and J(δ̂) from the θ seen so far (``auto_tune``), restart holds."""
+        c = self.config
+        self._started = True
+        self.offset[:] = 0.0
+        self._t[:] = 0
+        self._sum_sq[:] = 0.0
+        self._sum_delta[:] = 0.0
+        self._n[:] = 0
+        self.points = [[] for _ in range(self.batch)]
+        self._set_lengths()
+        if not c.auto_tune:
+            return
+        self.period = self._meter.periods(int(c.hold_period or c.cost_window))
+        self._set_lengths()
+        level = self._meter.rms(self._length)        # a whole hold's worth of samples: settled
+        level = np.where(np.isfinite(level), self._meter.rms(self._measure), np.nan)
+        for row in range(self.batch):
+            if np.isfinite(level[row]) and np.isfinite(self._pre_delta[row]):
+                self.points[row].append((float(self._pre_delta[row]), float(level[row])))
+                self._plan(row, float(self._pre_delta[row]))
+
+    def estimate(self, k: int, cost: np.ndarray, delta: np.ndarray, active: bool) -> np.ndarray:
+        if not active:
+            self._pre_delta = delta.copy()           # δ = δ̂ before the start: J(δ̂0)'s argument
+            return self._zero.copy()
+        if not self._started:                        # reset while active: start without history
+            self._pre_delta = delta.copy()
+            self._started = True
+        t = self._t + 1
+        measuring = t > self._settle
+        self._sum_sq = self._sum_sq + np.where(measuring, self._theta * self._theta, 0.0)
+        self._sum_delta = self._sum_delta + np.where(measuring, delta, 0.0)
+        self._n = self._n + measuring
+        xi = self._zero.copy()
+        tolerance, most = self.config.hold_tolerance, self.config.hold_max
+        for row in np.nonzero(t >= self._block_end)[0]:
+            level = float(np.sqrt(self._sum_sq[row] / self._n[row]))
+            applied = float(self._sum_delta[row] / self._n[row])
+            self._sum_sq[row] = self._sum_delta[row] = 0.0
+            self._n[row] = 0
+            previous = self._previous[row]
+            self._blocks[row] += 1
+            settled = (tolerance <= 0.0 or self._blocks[row] >= most
+                       or abs(level - previous) <= tolerance * max(level, previous))
+            if not settled:                          # still a transient: measure one more block
+                self._previous[row] = level
+                self._block_end[row] += self._measure[row]
+                continue
+            remember(self.points[row], applied, level, self.MEMORY)
+            xi[row] = self._plan(row, applied - float(self.offset[row]))
+            self.hold_index[row] += 1
+            t[row] = 0
+            self._new_hold(row)
+        self._t = t
+        return xi
+
+    # -- the decision ---------------------------------------------------------------------------
+    def _plan(self, row: int, delta_hat: float) -> float:
+        """Choose the next hold from the memory of row ``row``; return ξ = δ̂ − δ̂_next."""
+        c = self.config
+        points = self.points[row]
+        if len(points) == 1:                         # one point: probe beside it (again)
+            step = c.probe_step if delta_hat + c.probe_step <= c.delta_hat_max else -c.probe_step
+            self.offset[row] = step
+            return 0.0
+        self.offset[row] = 0.0
+        target = secant_target(points, c.step_limit)
+        target = min(max(target, c.delta_hat_min), c.delta_hat_max)
+        return delta_hat - target
+
+
+def remember(points: list[tuple[float, float]], delta: float, cost: float, memory: int) -> None:
+    """Add a measured (δ, J); a newer measurement at (nearly) the same δ replaces the older one,
+    so the memory keeps ``memory`` distinct points."""
+    points[:] = [p for p in points if abs(p[0] - delta) > 1e-6]
+    points.append((delta, cost))
+    del points[:-memory]
+
+
+def secant_target(points: list[tuple[float, float]], step_limit: float) -> float:
+    """Where J = 0 is expected, from measured points (δ_i, J_i) of a V-shaped J ≥ 0.
+
+    b = the lowest point; the nearest points left (l) and right (r) of b are on the left and
+    right branch. Each gives a one-sided secant estimate through b: δ_b + J_b/s_l (b left of δ*)
+    and δ_b − J_b/s_r (b right of δ*), each bounded by the point on the other side; the nearer
+    one not already measured is returned, at most ``step_limit`` from δ_b. Flat (s = 0): a full step away from the
+    higher side.
+    """
+    pts = sorted(points)
+    i = min(range(len(pts)), key=lambda j: (pts[j][1], -j))
+    db, jb = pts[i]
+    left = [p for p in pts if p[0] < db]
+    right = [p for p in pts if p[0] > db]
+    candidates = []
+    if left:
+        dl, jl = left[-1]
+        slope = (jl - jb) / (db - dl)
+        c = db + jb / slope if slope > 0 else db + step_limit
+        candidates.append(min(c, right[0][0]) if right else c)
+    if right:
+        dr, jr = right[0]
+        slope = (jr - jb) / (dr - db)
+        c = db - jb / slope if slope > 0 else db - step_limit
+        candidates.append(max(c, left[-1][0]) if left else c)
+    if not candidates:
+        return db
+    candidates.sort(key=lambda c: abs(c - db))
+    # A candidate on a point already measured (other than b) would repeat that hold forever:
+    # take the other one-sided estimate, else bisect toward the nearer.
+    fresh = [c for c in candidates if all(abs(c - p[0]) > 1e-3 for p in pts if p[0] != db)]
+    target = fresh[0] if fresh else 0.5 * (db + candidates[0])
+    return db + max(-step_limit, min(step_limit, target - db))
+
+
 EstimatorFactory = Callable[["ExtremumSeekerConfig", int, Dither], GradientEstimator]
 
 #: name -> factory; the choices of ``extremum_seeker.estimator``.
@@ -130,3 +525,7 @@ def register_estimator(name: str, factory: EstimatorFactory) -> None:
 
 
 register_estimator("mopp", MoppEstimator)
+register_estimator("hpf", HighPassEstimator)
+register_estimator("newton", NewtonEstimator)
+register_estimator("lsq", LeastSquaresEstimator)
+register_estimator("secant", SecantEstimator)

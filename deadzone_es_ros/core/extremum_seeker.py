@@ -62,6 +62,11 @@ class ExtremumSeeker:
             config.delta_hat_min, config.delta_hat_max), shape).copy()
         self.dither_signal = Dither(amplitude, config.period)
         self.estimator = ESTIMATORS[config.estimator](config, batch, self.dither_signal)
+        # Optional estimator hooks (MOPP has neither): ``perturbation(k)`` replaces the dither
+        # d1(k) in δ = δ̂ + d1 (hold-and-measure probes); ``observe(k, θ)`` sees θ(k) before
+        # ``estimate`` (limit-cycle period and J measured from θ, auto-tuning).
+        self._perturbation = getattr(self.estimator, "perturbation", None)
+        self._observe = getattr(self.estimator, "observe", None)
         self._cost = MovingSum(config.cost_window, batch)
         self.enabled = True
         self.stale = False         # θ silent too long: adaptation frozen until refilled
@@ -87,6 +92,8 @@ class ExtremumSeeker:
     def _applied(self, k: int) -> np.ndarray:
         """δ(k) = δ̂(k) + d1(k) while active (eq 3.5), δ̂(k) otherwise."""
         if self.active(k):
+            if self._perturbation is not None:
+                return self.delta_hat + self._perturbation(k)
             return self.delta_hat + self.dither(k)
         return self.delta_hat.copy()
 
@@ -136,6 +143,8 @@ class ExtremumSeeker:
         active = self.active(k)
         if active and k == self.config.start_step:
             self.estimator.activate()
+        if self._observe is not None:
+            self._observe(k, theta)
         gradient = self.estimator.estimate(k, cost, self.delta, active)
         if active and adapt:
             self.delta_hat = np.minimum(np.maximum(self.delta_hat - self.gain * gradient,

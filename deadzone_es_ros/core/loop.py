@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from .config import ExperimentConfig
 from .errors import ConfigError
+from .excitation import build_excitation
 from .extremum_seeker import ExtremumSeeker
 from .lqg import LqgController, LqgDesign, design_lqg
 from .models import WheelModel, build_model
@@ -38,10 +39,12 @@ def build_design(config: ExperimentConfig) -> LqgDesign:
 
 
 def build_controller(config: ExperimentConfig, batch: int = 1) -> LqgController:
-    """LQG + dead-zone inverse D̂_δ (Fig 2.6); a design that cannot run is a ConfigError."""
+    """LQG + dead-zone inverse D̂_δ (Fig 2.6) with the identification excitation r¹ of the
+    ``excitation.*`` parameters (none by default); a design that cannot run is a ConfigError."""
     c = config.controller
+    excitation = build_excitation(config.parameters)
     try:
-        return LqgController(build_design(config), c.estimator_form, c.kalman_input, batch)
+        return LqgController(build_design(config), c.estimator_form, c.kalman_input, batch, excitation)
     except ValueError as exc:
         raise ConfigError(f"parameter 'controller.estimator_form': {exc}") from None
 

@@ -74,7 +74,7 @@ class LqgController:
     """
 
     def __init__(self, design: LqgDesign, estimator_form: str = "predictive",
-                 kalman_input: str = "applied", batch: int = 1):
+                 kalman_input: str = "applied", batch: int = 1, excitation=None):
         if estimator_form not in ("predictive", "current"):
             raise ValueError(f"estimator_form must be 'predictive' or 'current', not {estimator_form!r}")
         if kalman_input not in ("applied", "command"):
@@ -92,16 +92,30 @@ class LqgController:
         self._B = design.B.copy()
         self._D = design.D.copy() if np.any(design.D != 0.0) else None
         self.x_hat = np.zeros((batch, design.A.shape[0]))
+        # Identification excitation r¹ (core.excitation, Appendix B): added to v before D̂_δ.
+        # None (excitation.kind: none) leaves command() exactly as it was, float op for float op.
+        self.excitation = excitation
+        self.last_excitation = 0.0       # r¹ of the last command (0 without excitation)
+        self._k = 0                      # commands issued: the step index of the next r¹(k)
 
     def reset(self) -> None:
         self.x_hat[:] = 0.0
+        self.last_excitation = 0.0
+        self._k = 0
 
     def command(self, delta, y=None) -> np.ndarray:
-        """u(k) = D̂_δ(−K x̂) (eq 2.2, 4.13); ``y`` = y(k) is needed by the current form only."""
+        """u(k) = D̂_δ(−K x̂ + r¹(k)) (eq 2.2, 4.13); ``y`` = y(k) is needed by the current form only.
+
+        r¹(k) is the identification excitation (:mod:`.excitation`), added before the dead-zone
+        inverse so that a matched compensator passes it to the plant unchanged (Fig B.1)."""
         if self.estimator_form == "current":
             innovation = y - self.x_hat @ self._Ct
             self.x_hat = self.x_hat + innovation @ self._Mt
         v = -(self.x_hat @ self._K)
+        if self.excitation is not None:
+            self.last_excitation = self.excitation.value(self._k)
+            self._k += 1
+            v = v + self.last_excitation
         return dead_zone_inverse(v, delta)
 
     def update(self, y, u_command, u_applied) -> None:

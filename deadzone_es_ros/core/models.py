@@ -112,22 +112,33 @@ def _matrix(params: Mapping[str, Any], key: str, rows: int, cols: int) -> np.nda
 
 def clmoesp_model(params: Mapping[str, Any]) -> WheelModel:
     """The CL-MOESP identified model of §4.2.2 (already discrete, D ≠ 0)."""
-    n = int(round(np.sqrt(len(params["clmoesp.A"]))))
-    if n * n != len(params["clmoesp.A"]):
-        raise ConfigError(f"parameter 'clmoesp.A': {len(params['clmoesp.A'])} numbers is not a square matrix")
-    p = len(params["clmoesp.C"]) // n
-    A = _matrix(params, "clmoesp.A", n, n)
-    B = _matrix(params, "clmoesp.B", n, 1)
-    C = _matrix(params, "clmoesp.C", p, n)
-    D = _matrix(params, "clmoesp.D", p, 1)
-    theta_state = int(params["clmoesp.theta_state"])
+    return matrix_model(params, "clmoesp")
+
+
+def matrix_model(params: Mapping[str, Any], prefix: str) -> WheelModel:
+    """A discrete single-input model from the ``<prefix>.A/B/C/D/theta_state/initial_state``
+    parameters (row-major matrices)."""
+    n = int(round(np.sqrt(len(params[f"{prefix}.A"]))))
+    if n * n != len(params[f"{prefix}.A"]):
+        raise ConfigError(f"parameter '{prefix}.A': {len(params[f'{prefix}.A'])} numbers is not a square matrix")
+    p = len(params[f"{prefix}.C"]) // n
+    A = _matrix(params, f"{prefix}.A", n, n)
+    B = _matrix(params, f"{prefix}.B", n, 1)
+    C = _matrix(params, f"{prefix}.C", p, n)
+    D = _matrix(params, f"{prefix}.D", p, 1)
+    theta_state = int(params[f"{prefix}.theta_state"])
     if theta_state >= n:
-        raise ConfigError(f"parameter 'clmoesp.theta_state': {theta_state} is not a state of a {n}-state model")
+        raise ConfigError(f"parameter '{prefix}.theta_state': {theta_state} is not a state of a {n}-state model")
     import control
 
     system = control.ss(A, B, C, D, params["sample_time"])
-    x0 = _vector(params, "clmoesp.initial_state", n)
-    return WheelModel("clmoesp", system, theta_state, tuple(f"y{j + 1}" for j in range(p)), x0)
+    x0 = _vector(params, f"{prefix}.initial_state", n)
+    return WheelModel(prefix, system, theta_state, tuple(f"y{j + 1}" for j in range(p)), x0)
+
+
+def identified_model(params: Mapping[str, Any]) -> WheelModel:
+    """A model identified from a recording (``deadzone-es identify`` writes its parameters)."""
+    return matrix_model(params, "identified")
 
 
 @dataclass(frozen=True)
@@ -151,6 +162,8 @@ def register_model(name: str, build: Callable[[Mapping[str, Any]], WheelModel], 
 
 register_model("physical", physical_model, "physical-equation model, Table 4.1, ZOH at Ts (§4.2.1, §4.3)")
 register_model("clmoesp", clmoesp_model, "5-state CL-MOESP identified model as printed (§4.2.2)")
+register_model("identified", identified_model,
+               "model identified from a recorded bag by deadzone-es identify (CL-MOESP, Appendix B)")
 
 
 def build_model(params: Mapping[str, Any], name: str) -> WheelModel:

@@ -7,7 +7,7 @@ configurations at once (rows of the same arrays) for parameter studies.
 
 Order of one step k::
 
-    u(k)          = controller.command(δ(k))            # D̂_δ(−K x̂(k|k−1))
+    u(k)          = controller.command(δ(k))            # D̂_δ(−K x̂(k|k−1) + r¹(k)), r¹ = excitation
     u_a(k), y(k), θ(k) = plant.step(u(k))               # x → x(k+1)
     controller.update(y(k), u(k), u_a(k))              # x̂ → x̂(k+1|k)
     δ(k+1), δ̂(k+1), J(k), ξ(k) = seeker.step(θ(k))
@@ -25,10 +25,13 @@ from .extremum_seeker import ExtremumSeeker
 from .lqg import LqgController
 from .loop import build_controller, build_plant, build_seeker
 from .plant import WheelPlant
-from .topology import RUN_SERIES
+from .topology import SERIES_TOPICS
 
-#: Signals recorded per step: the graph's series (topology table) plus the applied input.
-SIGNALS = RUN_SERIES + ("u_applied",)
+#: Signals recorded per step: every series of the topology table plus the applied input.
+SIGNALS = tuple(SERIES_TOPICS) + ("u_applied",)
+#: Also recorded: the measured outputs y(k) (what /measurement carries besides u_applied),
+#: shape (batch, steps, p) — the identification data with ``u_applied`` and ``excitation``.
+OUTPUTS = "y"
 
 
 @dataclass
@@ -59,7 +62,8 @@ def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeke
     """Step the loop ``steps`` times; returns (signals, steps_done, stopped_reason)."""
     batch = seeker.batch
     out = {name: np.zeros((batch, steps)) for name in SIGNALS}
-    theta_o, u_o, ua_o = out["theta"], out["u"], out["u_applied"]
+    out[OUTPUTS] = y_o = np.zeros((batch, steps, plant.model.C.shape[0]))
+    theta_o, u_o, ua_o, r_o = out["theta"], out["u"], out["u_applied"], out["excitation"]
     d_o, dh_o, j_o, g_o = out["delta"], out["delta_hat"], out["cost"], out["gradient"]
     current = controller.estimator_form == "current"
     reason = None
@@ -76,6 +80,8 @@ def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeke
         theta_o[:, k] = theta
         u_o[:, k] = u
         ua_o[:, k] = u_applied
+        r_o[:, k] = controller.last_excitation
+        y_o[:, k] = y
         d_o[:, k] = delta
         dh_o[:, k] = result.delta_hat
         j_o[:, k] = result.cost
@@ -129,5 +135,5 @@ def static_cost_map(config: ExperimentConfig, delta_hats, t_end: float = 100.0, 
     return result["cost"][:, tail:].mean(axis=1)
 
 
-__all__ = ["SIGNALS", "SimulationResult", "build_loop", "run_loop", "simulate", "simulate_batch",
+__all__ = ["SIGNALS", "OUTPUTS", "SimulationResult", "build_loop", "run_loop", "simulate", "simulate_batch",
            "static_cost_map"]

@@ -54,6 +54,7 @@ class Topic:
     plant_output: bool = False         # what the plant publishes (replay --plant-outputs-only)
     lockstep_only: bool = False
     per_step_extra: int = 0            # lockstep: messages beyond one per step (u(N), δ(N))
+    run_series: bool = True            # one of the loop's signals that summaries, plots and series.csv show
 
     @property
     def relative(self) -> str:
@@ -71,6 +72,9 @@ TOPICS: tuple[Topic, ...] = (
           series="theta", label="θ [rad]", plant_output=True),
     Topic("/u", "std_msgs/msg/Float64", "controller", ("plant",), "motor current command u(k) [A]",
           series="u", label="u [A]", per_step_extra=1),
+    Topic("/excitation", "std_msgs/msg/Float64", "controller", (),
+          "identification excitation r1(k) added to u(k) before the dead-zone inverse [A]", series="excitation",
+          per_step_extra=1, run_series=False),
     Topic("/delta", "std_msgs/msg/Float64", "extremum_seeker", ("controller",),
           "compensator parameter delta(k+1) = delta_hat + dither", series="delta", per_step_extra=1),
     Topic("/delta_hat", "std_msgs/msg/Float64", "extremum_seeker", (), "estimate delta_hat(k+1)",
@@ -84,8 +88,8 @@ TOPICS: tuple[Topic, ...] = (
 BY_NAME: dict[str, Topic] = {topic.name: topic for topic in TOPICS}
 #: series name -> topic name, for every Float64 series topic.
 SERIES_TOPICS: dict[str, str] = {t.series: t.name for t in TOPICS if t.series}
-#: The series a run is summarised and plotted from (one value per step).
-RUN_SERIES = tuple(SERIES_TOPICS)
+#: The loop's signals a run is summarised and plotted from, in series.csv's column order.
+RUN_SERIES = tuple(t.series for t in TOPICS if t.series and t.run_series)
 #: What the plant publishes: ``replay --plant-outputs-only`` plays these.
 PLANT_OUTPUT_TOPICS = tuple(t.name for t in TOPICS if t.plant_output)
 

@@ -1,15 +1,16 @@
-"""``deadzone-es bench offline|graph``: simulator throughput, node-graph timing (one run each)."""
+"""``deadzone-es bench offline|graph|es``: simulator throughput, node-graph timing, estimator convergence."""
 
 
 from __future__ import annotations
 
-HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing"
+HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
 
-from ...benchmarks import graph, offline
+from ...benchmarks import es, graph, offline
 
 #: benchmark name -> (module, help); each module imports rclpy or the simulator only in main().
 BENCHMARKS = {
     "offline": (offline, "offline simulator throughput (single and batched runs)"),
+    "es": (es, "convergence time of every gradient estimator x model x delta_hat(0)"),
     "graph": (graph, "3-node graph: lockstep steps/s, ping-pong RTT floor, real-time jitter and latency"),
 }
 

@@ -21,9 +21,19 @@ def add_arguments(parser) -> None:
 
 
 def write_series(path: str, result) -> None:
-    """``series.csv``: a header ``t,<series of the topology table>`` and one row per step."""
+    """``series.csv``: a header ``t,theta,u,delta,delta_hat,cost,gradient`` (the loop's series of
+    the topology table) and one row per step."""
     table = np.column_stack([result.time] + [result[name] for name in RUN_SERIES])
     np.savetxt(path, table, delimiter=",", header="t," + ",".join(RUN_SERIES), comments="", fmt="%.17g")
+
+
+def write_identification_data(path: str, result) -> None:
+    """``identification.csv``: ``t,excitation,u_applied,y1..yp`` — what /excitation and
+    /measurement carry, the input of ``deadzone-es identify`` for an offline run."""
+    outputs = np.asarray(result["y"]).reshape(result.steps, -1)
+    names = ["t", "excitation", "u_applied"] + [f"y{j + 1}" for j in range(outputs.shape[1])]
+    table = np.column_stack([result.time, result["excitation"], result["u_applied"], outputs])
+    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
 
 def main(args) -> int:
@@ -36,6 +46,7 @@ def main(args) -> int:
     if args.out:
         os.makedirs(args.out, exist_ok=True)
         write_series(os.path.join(args.out, "series.csv"), result)
+        write_identification_data(os.path.join(args.out, "identification.csv"), result)
         start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
         png = plot_run(result.time, result["delta_hat"], result["theta"], result["cost"], result["gradient"],
                        os.path.join(args.out, "run.png"),

@@ -23,7 +23,7 @@ from ..lifecycle import main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
 
-_MEASUREMENT, _DELTA, _U = (BY_NAME[t] for t in ("/measurement", "/delta", "/u"))
+_MEASUREMENT, _DELTA, _U, _EXCITATION = (BY_NAME[t] for t in ("/measurement", "/delta", "/u", "/excitation"))
 
 
 class ControllerNode(Node):
@@ -46,6 +46,8 @@ class ControllerNode(Node):
         self.delta_latest = None         # real time / NaN fallback: last valid δ
         self.u_last = np.zeros(1)        # the u command fed to the filter's update
         self.pub_u = self.create_publisher(Float64, _U.relative, topic_qos(_U.name))
+        # r¹(k) the controller added to u(k) (0 with excitation.kind: none), for identification.
+        self.pub_excitation = self.create_publisher(Float64, _EXCITATION.relative, topic_qos(_EXCITATION.name))
         self.seq_meas = SequenceCheck(self, _MEASUREMENT.name)
         self.seq_delta = SequenceCheck(self, _DELTA.name)
         self.guard_meas = NanGuard(self, _MEASUREMENT.name, "skipping the filter update for this step")
@@ -55,7 +57,9 @@ class ControllerNode(Node):
 
     def start(self, executor):
         params = self.config.parameters
-        wait_until_matched(self, executor, [(self.pub_u, readers(_U, observers=params["observers"]))],
+        wait_until_matched(self, executor, [(self.pub_u, readers(_U, observers=params["observers"])),
+                                            (self.pub_excitation,
+                                             readers(_EXCITATION, observers=params["observers"]))],
                            params["match_timeout"])
         self.ready = True
         self.try_publish()
@@ -67,6 +71,7 @@ class ControllerNode(Node):
         u = self.controller.command(delta)
         self.u_last = u
         self.k += 1
+        self.pub_excitation.publish(Float64(data=float(self.controller.last_excitation)))
         self.pub_u.publish(Float64(data=float(u[0])))
 
     def try_publish(self):

@@ -1,0 +1,113 @@
+"""``deadzone-es bench es``: convergence time of every gradient estimator, per model and δ̂(0).
+
+Convergence time = the time after the ES start from which δ̂ stays within ±tol of the true δ
+to the end of the run (∞ when it is outside at the end). Each (estimator, model) pair is one
+batched simulation over the start values δ̂(0) (rows), so a table costs a few seconds.
+
+Every estimator runs with its own preset (:data:`PRESETS`) on top of the model's parameter
+file: the thesis's MOPP as printed, the dither-based estimators on a shorter dither, and the
+secant estimator with ``config/fast.yaml``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from ..io.parameter_files import default_config_path, load_config
+
+#: model -> parameter files (physical.yaml first, as the docs load them).
+MODEL_FILES = {"physical": ("physical.yaml",), "clmoesp": ("physical.yaml", "clmoesp.yaml")}
+
+_DITHER = {"extremum_seeker.period": 600, "extremum_seeker.amplitude": 0.15, "extremum_seeker.phase": 100,
+           "extremum_seeker.auto_tune": 1}
+#: estimator -> (parameter files added after the model's, overrides)
+PRESETS: dict[str, tuple[tuple[str, ...], dict]] = {
+    "mopp": ((), {}),                                                     # the thesis as printed
+    "hpf": ((), {**_DITHER, "extremum_seeker.gain": 0.03}),
+    "newton": ((), {**_DITHER, "extremum_seeker.gain": 0.01}),
+    "lsq": ((), {**_DITHER, "extremum_seeker.gain": 0.03}),
+    "secant": (("fast.yaml",), {}),
+}
+
+
+def convergence_time(delta_hat: np.ndarray, target, start_step: int, sample_time: float,
+                     tol: float = 0.1) -> np.ndarray:
+    """Per row: seconds after ``start_step`` from which |δ̂ − target| ≤ tol until the end
+    (0 if it never leaves, ∞ if it is outside at the end)."""
+    delta_hat = np.atleast_2d(delta_hat)[:, start_step:]
+    outside = np.abs(delta_hat - np.reshape(np.asarray(target, float), (-1, 1))) > tol
+    out = np.zeros(delta_hat.shape[0])
+    for row in range(delta_hat.shape[0]):
+        bad = np.nonzero(outside[row])[0]
+        if bad.size and bad[-1] == delta_hat.shape[1] - 1:
+            out[row] = np.inf
+        elif bad.size:
+            out[row] = (bad[-1] + 1) * sample_time
+    return out
+
+
+def model_config(model: str, estimator: str, es_time: float, **overrides):
+    """The configuration of ``estimator``'s preset on ``model``, ES running ``es_time`` s."""
+    files, preset = PRESETS.get(estimator, ((), {}))
+    paths = [default_config_path(name) for name in MODEL_FILES[model] + files]
+    base = load_config(paths)
+    values = {"extremum_seeker.estimator": estimator, **preset, **overrides}
+    start = values.get("extremum_seeker.start_time", base.parameters["extremum_seeker.start_time"])
+    values.setdefault("simulation.t_end", float(start) + es_time)
+    return base.with_overrides(**values)
+
+
+def run_cases(model: str, estimator: str, starts, es_time: float, true_dead_zone: float = 2.0, **overrides):
+    """One batched run of ``starts``; returns (result, convergence times, final J)."""
+    from ..core.simulation import simulate_batch
+
+    config = model_config(model, estimator, es_time, true_dead_zone=float(true_dead_zone), **overrides)
+    result = simulate_batch(config, delta_hat_initial=np.asarray(starts, float))
+    times = convergence_time(result["delta_hat"], true_dead_zone, config.seeker.start_step, config.sample_time)
+    tail = max(1, int(round(2.0 / config.sample_time)))
+    return result, times, result["cost"][:, -tail:].mean(axis=1)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--estimators", default=",".join(PRESETS), help="comma-separated estimators")
+    parser.add_argument("--models", default="physical,clmoesp", help="comma-separated models")
+    parser.add_argument("--starts", default="0,1,3,4", help="comma-separated delta_hat(0) values")
+    parser.add_argument("--es-time", type=float, default=100.0, metavar="S", help="seconds of ES per run")
+    parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+
+
+def _cell(value: float) -> str:
+    return "—" if not np.isfinite(value) else f"{value:.1f}"
+
+
+def main(args) -> int:
+    estimators = [e for e in args.estimators.split(",") if e]
+    models = [m for m in args.models.split(",") if m]
+    starts = [float(v) for v in args.starts.split(",") if v]
+    rows = []
+    begin = time.perf_counter()
+    header = "| estimator | model | " + " | ".join(f"δ̂0={s:g}" for s in starts) + " | wall [s] |"
+    print(f"time [s] after ES start until delta_hat stays within ±0.1 of delta = 2 ({args.es_time:g} s of ES; "
+          "— = not within at the end)")
+    print(header)
+    print("|" + "---|" * (len(starts) + 3))
+    for estimator in estimators:
+        for model in models:
+            t0 = time.perf_counter()
+            result, times, final_cost = run_cases(model, estimator, starts, args.es_time)
+            wall = time.perf_counter() - t0
+            rows.append({"estimator": estimator, "model": model, "starts": starts, "convergence_s": times.tolist(),
+                         "final_delta_hat": result["delta_hat"][:, -1].tolist(),
+                         "final_cost": final_cost.tolist(), "wall_s": wall})
+            print(f"| {estimator} | {model} | " + " | ".join(_cell(t) for t in times) + f" | {wall:.2f} |",
+                  flush=True)
+    total = time.perf_counter() - begin
+    print(f"total wall time {total:.1f} s")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as handle:
+            json.dump({"rows": rows, "wall_s": total}, handle, indent=1,
+                      default=lambda v: None if not np.isfinite(v) else v)
+    return 0
