@@ -10,19 +10,22 @@ when a graph starts.
         graph.run()                     # lockstep: until the plant's t_end
         result = graph.stop()
     result.observed.series("theta")     # θ(0..N-1), bit-identical to simulate()
+
+The nodes never outlive this process (see :mod:`.processes`): ``stop()`` (also from ``with``,
+from SIGTERM/SIGHUP turned into :class:`~.processes.Terminated`, and from a finalizer at
+interpreter exit) SIGINTs each node's process group, then SIGKILLs after a grace period; if
+this process is SIGKILLed the nodes get SIGTERM from the kernel (PR_SET_PDEATHSIG). Their PIDs
+are in ``<log_dir>/pids.json``.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping
@@ -34,6 +37,7 @@ from ...core.topology import MODES, NODES, iter_edges, topics_for
 from ...io.parameter_files import load_parameter_files, yaml_value
 from ..environment import PARENT_PID_ENV, REPORT_DIR_ENV
 from .observer import Observation, Observer
+from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-exported
 
 class GraphError(RuntimeError):
     """The graph did not come up (or a node failed); the message carries the node logs' tails."""
@@ -107,8 +111,10 @@ class Graph:
         self.parameters = self.config.parameters
         self.sample_time = self.config.sample_time
         self.steps = self.config.steps
-        self.processes: dict[str, subprocess.Popen] = {}
-        self._log_files: dict[str, Any] = {}
+        # Every child in its own session, stopped however this process ends (see .processes);
+        # <log_dir>/pids.json records their PIDs.
+        self._children = ProcessSet(self.log_dir)
+        self.processes: dict[str, subprocess.Popen] = self._children.processes
         self.observer: _Observer | None = None
         self._started_at = None
         self._result: GraphResult | None = None
@@ -154,11 +160,7 @@ class Graph:
             self.stop()
 
     def _spawn(self, name: str, cmd: list[str]) -> None:
-        log = open(os.path.join(self.log_dir, f"{name}.log"), "w", encoding="utf-8")
-        self._log_files[name] = log
-        self.processes[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                                stdin=subprocess.DEVNULL, env=self.environment(),
-                                                start_new_session=True)
+        self._children.spawn(name, cmd, self.environment())
 
     def start(self) -> None:
         """Start the observer and the node processes, then wait until the graph is matched."""
@@ -275,33 +277,16 @@ class Graph:
             time.sleep(0.02)
 
     def stop(self, grace_s: float = 5.0) -> GraphResult:
-        """SIGINT every process group, wait up to ``grace_s`` (then SIGKILL); collect everything."""
+        """SIGINT every process group, wait up to ``grace_s`` (then SIGKILL); collect everything.
+
+        Also called, in effect, when this process ends otherwise: see :mod:`.processes`."""
         if self._result is not None:
             return self._result
-        if self.observer and self.mode == "lockstep":
-            self.observer.drain()              # an idle lockstep graph: take what is still queued
-        for proc in self.processes.values():
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGINT)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + grace_s
-        killed = []
-        for name, proc in self.processes.items():
-            try:
-                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                killed.append(name)
-                try:
-                    os.killpg(proc.pid, signal.SIGUSR1)     # faulthandler: its stacks go to its log
-                    time.sleep(0.5)
-                    os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                proc.wait()
-        for log in self._log_files.values():
-            log.close()
+        try:
+            if self.observer and self.mode == "lockstep":
+                self.observer.drain()          # an idle lockstep graph: take what is still queued
+        finally:
+            killed = self._children.stop(grace_s)    # even if a signal interrupted the drain
         if self.observer:
             self.observer.drain(timeout_s=2.0)
         observed = self.observer.snapshot() if self.observer else Observation({}, {}, {}, np.zeros(0, np.int64), {}, None)
