@@ -1,5 +1,12 @@
 """Shared test setup. FIRST: localhost-only discovery and a ROS domain for this test run,
-before anything imports rclpy (every graph test and every node process inherits them)."""
+before anything imports rclpy (every graph test and every node process inherits them).
+
+Tests that start node processes carry the ``graph`` marker (``pytest -m "not graph"`` runs the
+rest). Graphs are started with the ``graph`` fixture (one graph per test) or, when several
+tests read one run, with ``module_graph`` (one factory per module; its graphs are stopped when
+the module's last test is done). Only one graph of a module is alive at a time: they all use
+the run's ROS_DOMAIN_ID.
+"""
 
 import os
 
@@ -17,22 +24,49 @@ def physical_config():
     return PHYSICAL
 
 
-@pytest.fixture
-def graph(tmp_path):
-    """Factory: ``graph(overrides, mode=..., nodes=..., ...)`` returns a started
-    :class:`deadzone_es_ros.orchestration.Graph` on config/physical.yaml (logs in tmp_path);
-    every graph is stopped at teardown, whatever the test did."""
-    from deadzone_es_ros.ros.orchestration.graph import Graph
+class _GraphFactory:
+    """``factory(overrides, mode=..., nodes=..., ...)`` -> a started Graph (logs under ``base``)."""
 
-    graphs = []
+    def __init__(self, base):
+        self.base = base
+        self.graphs = []
 
-    def start(overrides=None, param_files=(PHYSICAL,), **kwargs):
-        kwargs.setdefault("log_dir", str(tmp_path / f"graph{len(graphs)}"))
+    def __call__(self, overrides=None, param_files=(PHYSICAL,), **kwargs):
+        from deadzone_es_ros.ros.orchestration.graph import Graph
+
+        kwargs.setdefault("log_dir", str(self.base / f"graph{len(self.graphs)}"))
+        kwargs.setdefault("match_timeout", 60.0)       # a loaded host starts Python slowly
         g = Graph(list(param_files), overrides or {}, **kwargs)
-        graphs.append(g)
+        self.graphs.append(g)
         g.start()
         return g
 
-    yield start
-    for g in graphs:
-        g.stop()
+    def stop_all(self):
+        for g in self.graphs:
+            g.stop()
+
+
+@pytest.fixture
+def graph(tmp_path):
+    """Factory: ``graph(overrides, mode=..., nodes=..., ...)`` returns a started
+    :class:`deadzone_es_ros.ros.orchestration.graph.Graph` on config/physical.yaml (logs in
+    tmp_path); every graph is stopped at teardown, whatever the test did."""
+    factory = _GraphFactory(tmp_path)
+    yield factory
+    factory.stop_all()
+
+
+@pytest.fixture(scope="module")
+def module_graph(tmp_path_factory, request):
+    """Like ``graph``, for module-scoped fixtures that share one run between several tests."""
+    factory = _GraphFactory(tmp_path_factory.mktemp(request.module.__name__.rsplit(".", 1)[-1]))
+    yield factory
+    factory.stop_all()
+
+
+def pytest_collection_modifyitems(items):
+    """Safety net: a test that uses a graph fixture is a graph test even if its marker was forgotten."""
+    for item in items:
+        if {"graph", "module_graph"} & set(getattr(item, "fixturenames", ())):
+            if item.get_closest_marker("graph") is None:
+                item.add_marker(pytest.mark.graph)

@@ -1,10 +1,15 @@
-"""Paths of the repository's configuration files, for tests."""
+"""Paths of the repository's configuration files, ROS domains and waiting, for tests."""
 
 import os
+import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PHYSICAL = os.path.join(ROOT, "config", "physical.yaml")
 CLMOESP = os.path.join(ROOT, "config", "clmoesp.yaml")
+
+#: Deadline for anything a test waits for (matching, a message, a log line, a process exit):
+#: generous, so that a slow or loaded host only makes the suite slower, never red.
+DEADLINE_S = 30.0
 
 
 def ros_domain(offset: int) -> int:
@@ -12,3 +17,18 @@ def ros_domain(offset: int) -> int:
     ``offset``, so tests of one run never share a domain and two runs rarely collide."""
     base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     return 1 + (base + offset) % 101
+
+
+def wait_for(condition, timeout: float = DEADLINE_S, what: str = "condition", poll: float = 0.02):
+    """Poll ``condition()`` until it returns something true (returned); fail the test after
+    ``timeout`` seconds. For events only: never to let wall time pass."""
+    import pytest
+
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what}: not within {timeout:g} s")
+        time.sleep(poll)

@@ -1,32 +1,62 @@
-"""The lockstep graph reproduces the offline simulator bit for bit (same objects, same order)."""
+"""The lockstep graph reproduces the offline simulator bit for bit (same objects, same order).
+
+One graph run (module scope) is read by every test here.
+"""
 
 import numpy as np
+import pytest
 
-from deadzone_es_ros.io.parameter_files import load_config
 from deadzone_es_ros.core.simulation import simulate
+from deadzone_es_ros.io.parameter_files import load_config
 from tests.paths import PHYSICAL
 
-# ES from 200 s (physical.yaml); 260 s covers the start and more than three dither periods.
-OVERRIDES = {"simulation.t_end": 260.0}
+pytestmark = pytest.mark.graph
+
+# 3000 steps; ES from 10 s, so the run covers the ES start and 20 s of adaptation.
+OVERRIDES = {"simulation.t_end": 30.0, "extremum_seeker.start_time": 10.0}
 
 
-def test_lockstep_graph_gives_bit_identical_theta_u_delta_hat_to_simulate(graph):
-    reference = simulate(load_config([PHYSICAL], **OVERRIDES))
-    steps = reference.steps
-    g = graph(OVERRIDES, mode="lockstep")
-    assert g.run(timeout=400) == "done"
+@pytest.fixture(scope="module")
+def reference():
+    return simulate(load_config([PHYSICAL], **OVERRIDES))
+
+
+@pytest.fixture(scope="module")
+def run(module_graph):
+    g = module_graph(OVERRIDES, mode="lockstep")
+    reason = g.run(timeout=600, stall_s=60)
     result = g.stop()
-    seen = result.observed
+    assert reason == "done", (reason, result.observed.counts, g.log_tails())
+    return result
 
-    assert result.exit_codes == {"plant": 0, "controller": 0, "extremum_seeker": 0}, (result.killed, result.logs)
-    for topic in ("/theta", "/measurement", "/delta_hat", "/cost", "/gradient"):
+
+def test_lockstep_graph_exits_0_with_one_message_per_step_and_no_gaps(run, reference):
+    steps = reference.steps
+    seen = run.observed
+    assert run.exit_codes == {"plant": 0, "controller": 0, "extremum_seeker": 0}, (run.killed, run.logs)
+    for topic in ("/clock", "/theta", "/measurement", "/delta_hat", "/cost", "/gradient"):
         assert seen.counts[topic] == steps, topic
     # u(N) and δ(N) answer the last step; the plant (done) no longer applies u(N).
     assert seen.counts["/u"] == seen.counts["/delta"] == steps + 1
+    assert all(gaps == 0 for gaps in seen.sequence_gaps.values()), seen.sequence_gaps
+    assert f"experiment complete after {steps} steps" in run.logs["plant"]
+    assert "Traceback" not in "".join(run.logs.values())
+
+
+def test_lockstep_graph_gives_bit_identical_theta_u_delta_delta_hat_cost_gradient_to_simulate(run, reference):
+    seen = run.observed
     for name in ("theta", "u", "delta", "delta_hat", "cost", "gradient"):
-        assert np.array_equal(seen.series(name)[:steps], reference[name]), name
-    assert np.array_equal(seen.measurement_stamps_ns, np.arange(steps) * 10_000_000)   # t_k = k Ts
+        assert np.array_equal(seen.series(name)[:reference.steps], reference[name]), name
+
+
+def test_lockstep_measurements_are_stamped_k_ts(run, reference):
+    stamps = run.observed.measurement_stamps_ns
+    assert np.array_equal(stamps, np.arange(reference.steps) * 10_000_000)   # t_k = k Ts
+
+
+def test_lockstep_seeker_starts_at_the_es_start_and_adapts(run, reference):
     start = reference.config.seeker.start_step
-    assert seen.series("delta_hat")[start - 1] == 0.0 and seen.series("delta_hat")[-1] > 0.1  # it adapted
-    assert all(gaps == 0 for gaps in seen.sequence_gaps.values())
-    assert "experiment complete after 26000 steps" in result.logs["plant"]
+    delta_hat = run.observed.series("delta_hat")
+    assert 0 < start < reference.steps
+    assert np.all(delta_hat[:start] == delta_hat[0]) and delta_hat[start - 1] == 0.0
+    assert delta_hat[-1] > 0.1                                             # it adapted

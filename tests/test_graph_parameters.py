@@ -1,4 +1,5 @@
-"""Bad or missing parameters: the node exits non-zero with one line naming the parameter."""
+"""Bad parameters: the node exits non-zero with one line naming the parameter. Missing ones
+take their defaults (a node needs no parameter file; the old name ``model`` still works)."""
 
 import subprocess
 
@@ -7,6 +8,8 @@ import pytest
 from deadzone_es_ros.ros.orchestration.graph import find_executable
 from tests.paths import PHYSICAL
 
+pytestmark = pytest.mark.graph       # every test here starts a node process
+
 
 def _run(node, *params, files=(PHYSICAL,)):
     cmd = [find_executable(node), "--ros-args"]
@@ -14,7 +17,7 @@ def _run(node, *params, files=(PHYSICAL,)):
         cmd += ["--params-file", path]
     for p in params:
         cmd += ["-p", p]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
 
 
 @pytest.mark.parametrize("node, param, name", [
@@ -34,10 +37,14 @@ def test_out_of_range_parameter_exits_non_zero_naming_it(node, param, name):
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 
-def test_missing_parameter_file_value_is_named(tmp_path):
+@pytest.mark.parametrize("files", ["partial", "none"])
+def test_missing_parameters_take_their_defaults_and_the_node_starts(tmp_path, files):
+    """Past parameter validation the plant waits for its subscribers: with nobody there it gives
+    up after match_timeout, naming the unmatched topics (so it did start, on defaults)."""
     partial = tmp_path / "partial.yaml"
     partial.write_text("/**:\n  ros__parameters:\n    model: physical\n    sample_time: 0.01\n")
-    done = _run("plant", files=(str(partial),))
+    done = _run("plant", "match_timeout:=1.0", files=(str(partial),) if files == "partial" else ())
+    output = done.stdout + done.stderr
+    assert "is missing" not in output and "Traceback" not in output
     assert done.returncode != 0
-    assert "is missing" in done.stderr and "parameter '" in done.stderr
-    assert "Traceback" not in done.stderr
+    assert "match_timeout" in output and "/theta" in output, output

@@ -6,8 +6,9 @@
 * ``echo TOPIC`` — print decoded messages (``--count N`` stops after N).
 * ``dashboard`` — a live terminal view of θ, u, δ̂, J and every graph topic's rate.
 
-The monitor subscribes best effort, so it never slows a publisher down; its subscriptions do
-count as matched subscribers (give the graph ``observers`` ≥ 1 for lockstep). Ctrl-C or
+Topic names, types and QoS come from the topology table (``core.topology``). The monitor
+subscribes with a topic's graph QoS made best effort, so it never slows a publisher down; its
+subscriptions do count as matched subscribers (give the graph ``observers`` ≥ 1 for lockstep). Ctrl-C or
 ``--duration`` ends it (exit 0). ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST.
 """
 
@@ -22,11 +23,15 @@ import sys
 import time
 from collections import deque
 
-from ...io.bag import GRAPH_TOPICS
+from dataclasses import replace
+
+from ...core.topology import BY_NAME, DATA_QOS, TOPICS
 from ...io.cdr import cdr_float64, clock_stamp_ns
 from ..errors import CliError
 
 DISCOVERY_WAIT_S = 3.0
+#: The simulated-time topic of the table (``hz --use-sim-time``, the dashboard's sim time).
+CLOCK_TOPIC = next(t for t in TOPICS if t.type == "rosgraph_msgs/msg/Clock")
 
 
 def ensure_localhost_discovery() -> None:
@@ -121,23 +126,26 @@ def _start(node_name: str):
 
 
 def _message_class(type_name: str):
-    import importlib
+    from ...ros.message_types import UnknownMessageType, message_class
 
-    package, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+    try:
+        return message_class(type_name)
+    except UnknownMessageType as exc:
+        raise CliError(str(exc)) from None
 
 
-def _monitor_qos():
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+def _monitor_qos(topic: str):
+    """The topic's graph QoS (the table's; a data topic's for others), made best effort."""
+    from ...ros.qos import qos_profile
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
+    spec = BY_NAME[topic].qos if topic in BY_NAME else DATA_QOS
+    return qos_profile(replace(spec, reliability="best_effort"))
 
 
 def _topic_type(node, topic: str) -> str:
     """The topic's type: from the graph table, else discovered (deadline DISCOVERY_WAIT_S)."""
-    if topic in GRAPH_TOPICS:
-        return GRAPH_TOPICS[topic]
+    if topic in BY_NAME:
+        return BY_NAME[topic].type
     deadline = time.monotonic() + DISCOVERY_WAIT_S
     while time.monotonic() < deadline:
         for name, types in node.get_topic_names_and_types():
@@ -209,7 +217,8 @@ def run_hz(args) -> int:
         windows = {topic: RateWindow(args.window) for topic in args.topics}
         sim = _SimClock()
         if args.use_sim_time:
-            node.create_subscription(_message_class(GRAPH_TOPICS["/clock"]), "/clock", sim.on_clock, _monitor_qos())
+            node.create_subscription(_message_class(CLOCK_TOPIC.type), CLOCK_TOPIC.name, sim.on_clock,
+                                     _monitor_qos(CLOCK_TOPIC.name))
 
         def stamp() -> float | None:
             return sim.now if args.use_sim_time else time.monotonic()
@@ -219,7 +228,7 @@ def run_hz(args) -> int:
                 t = stamp()
                 if t is not None:
                     windows[topic].add(t)
-            node.create_subscription(_message_class(_topic_type(node, topic)), topic, callback, _monitor_qos(),
+            node.create_subscription(_message_class(_topic_type(node, topic)), topic, callback, _monitor_qos(topic),
                                      raw=True)
         seen = {topic: 0 for topic in args.topics}
 
@@ -247,7 +256,8 @@ def run_echo(args) -> int:
             received[0] += 1
             print(format_message(msg) + "\n---", flush=True)
 
-        node.create_subscription(_message_class(_topic_type(node, args.topic)), args.topic, callback, _monitor_qos())
+        node.create_subscription(_message_class(_topic_type(node, args.topic)), args.topic, callback,
+                                 _monitor_qos(args.topic))
         stop_at = time.monotonic() + args.duration if args.duration else None
         _spin_until(rclpy, node, stop_at, lambda: not (limit is not None and received[0] >= limit), 0.05)
     finally:
@@ -255,16 +265,16 @@ def run_echo(args) -> int:
     return 0
 
 
-DASHBOARD_VALUES = (("/theta", "θ [rad]"), ("/u", "u [A]"), ("/delta_hat", "δ̂"), ("/cost", "J"),
-                    ("/gradient", "ξ"))
-
-
 def render_dashboard(latest: dict, windows: dict, sim_time: float | None, elapsed: float) -> str:
+    """The dashboard's text: the latest value of every labelled topic of the table, then each
+    watched topic's count, rate and worst period."""
     lines = [f"deadzone_es_ros dashboard   wall {elapsed:7.1f} s   sim time "
              + (f"{sim_time:9.3f} s" if sim_time is not None else "     —   "), ""]
-    for topic, label in DASHBOARD_VALUES:
-        value = latest.get(topic)
-        lines.append(f"  {label:<8} {value:+.6g}" if value is not None else f"  {label:<8} —")
+    for topic in TOPICS:
+        if not topic.label:
+            continue
+        value = latest.get(topic.name)
+        lines.append(f"  {topic.label:<8} {value:+.6g}" if value is not None else f"  {topic.label:<8} —")
     lines += ["", f"  {'topic':<13} {'count':>8} {'rate [Hz]':>10} {'max period [ms]':>16}"]
     for topic, window in windows.items():
         stats = window.stats()
@@ -278,17 +288,18 @@ def render_dashboard(latest: dict, windows: dict, sim_time: float | None, elapse
 def run_dashboard(args) -> int:
     rclpy, node = _start("monitor_dashboard")
     try:
-        windows = {topic: RateWindow(200) for topic in GRAPH_TOPICS}
+        windows = {topic.name: RateWindow(200) for topic in TOPICS}
         latest: dict[str, float] = {}
         sim = [None]
-        for topic, type_name in GRAPH_TOPICS.items():
+        for topic in TOPICS:
             def callback(data, topic=topic):
-                windows[topic].add(time.monotonic())
-                if topic == "/clock":
+                windows[topic.name].add(time.monotonic())
+                if topic is CLOCK_TOPIC:
                     sim[0] = clock_stamp_ns(data) * 1e-9
-                elif GRAPH_TOPICS[topic] == "std_msgs/msg/Float64":
-                    latest[topic] = cdr_float64(data)
-            node.create_subscription(_message_class(type_name), topic, callback, _monitor_qos(), raw=True)
+                elif topic.series:                         # a Float64 series topic
+                    latest[topic.name] = cdr_float64(data)
+            node.create_subscription(_message_class(topic.type), topic.name, callback, _monitor_qos(topic.name),
+                                     raw=True)
         start = time.monotonic()
         tty = sys.stdout.isatty()
 

@@ -1,9 +1,10 @@
 """``deadzone-es replay BAG``: republish a bag with its original relative timing (like ``ros2 bag play``).
 
 Messages go out in recorded order, message n at ``(log_time_n − log_time_first) / rate`` after
-the start, with the QoS their publishers offered (from the bag). ``--clock`` publishes the
-bag's time on /clock just before each new recorded instant (the recorded /clock is then not
-played), so nodes with ``use_sim_time`` follow the recording. ``--plant-outputs-only`` plays
+the start (:func:`playback_plan`), with the QoS their publishers offered (from the bag; the
+topology table's QoS where the bag has none). ``--clock`` publishes the bag's time on /clock
+just before each new recorded instant (the recorded /clock is then not played), so nodes with
+``use_sim_time`` follow the recording. ``--plant-outputs-only`` plays
 only what the plant published (/measurement, /theta, /clock): start a live controller and
 extremum seeker and they close the loop against recorded plant data. A truncated or corrupt
 bag: one line says so, the readable prefix is played, exit status 1.
@@ -16,10 +17,15 @@ HELP = "republish a recorded bag with its original timing"
 
 import sys
 import time
+from dataclasses import dataclass
 
-from ...io.bag import PLANT_OUTPUT_TOPICS, BagError, BagReader
+from ...core.topology import BY_NAME, DATA_QOS, PLANT_OUTPUT_TOPICS, QosSpec
+from ...io.bag import BagError, BagReader
 from ..errors import CliError
-from .monitor import ensure_localhost_discovery
+from .monitor import CLOCK_TOPIC, ensure_localhost_discovery
+
+#: What --clock publishes on (the table's simulated-time topic).
+CLOCK = CLOCK_TOPIC.name
 
 
 def add_arguments(parser) -> None:
@@ -30,28 +36,34 @@ def add_arguments(parser) -> None:
     parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
                         help="skip the first S seconds of the bag")
     parser.add_argument("--clock", action="store_true",
-                        help="publish the bag's time on /clock (for nodes with use_sim_time)")
+                        help=f"publish the bag's time on {CLOCK} (for nodes with use_sim_time)")
     parser.add_argument("--plant-outputs-only", action="store_true",
-                        help="play only the plant's outputs (/measurement, /theta, /clock), to drive a "
+                        help=f"play only the plant's outputs ({', '.join(PLANT_OUTPUT_TOPICS)}), to drive a "
                              "live controller and extremum seeker with recorded plant data")
     parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
                         help="before playing, wait (up to --wait-timeout) until every replayed topic "
-                             "has N subscribers (/clock only with --clock)")
+                             f"has N subscribers ({CLOCK} only with --clock)")
     parser.add_argument("--wait-timeout", type=float, default=15.0, metavar="S", help="see --wait-for-subscribers")
 
 
-def qos_from_profiles(profiles, topic: str):
-    """A publisher QoS reproducing the recorded offer (reliability, durability; depth ≥ 100)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
+def qos_spec_from_profiles(profiles, topic: str) -> QosSpec:
+    """The publisher QoS reproducing the recorded offer (reliability, durability; keep last,
+    depth ≥ the graph's); what the offer leaves open (or names ``system_default`` …) is the
+    topology table's QoS of ``topic`` (a data topic's for topics outside the table)."""
+    graph = BY_NAME[topic].qos if topic in BY_NAME else DATA_QOS
     offer = profiles[0] if profiles else {}
-    reliability = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}.get(
-        offer.get("reliability"), ReliabilityPolicy.BEST_EFFORT if topic == "/clock" else ReliabilityPolicy.RELIABLE)
-    durability = {"transient_local": DurabilityPolicy.TRANSIENT_LOCAL}.get(offer.get("durability"),
-                                                                            DurabilityPolicy.VOLATILE)
-    depth = offer.get("depth") or 0
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(int(depth), 100), reliability=reliability,
-                      durability=durability)
+    reliability = offer.get("reliability")
+    durability = offer.get("durability")
+    return QosSpec(reliability=reliability if reliability in ("reliable", "best_effort") else graph.reliability,
+                   durability=durability if durability in ("volatile", "transient_local") else graph.durability,
+                   history="keep_last", depth=max(int(offer.get("depth") or 0), graph.depth))
+
+
+def qos_from_profiles(profiles, topic: str):
+    """:func:`qos_spec_from_profiles` as an rclpy profile."""
+    from ...ros.qos import qos_profile
+
+    return qos_profile(qos_spec_from_profiles(profiles, topic))
 
 
 def select_topics(args, available) -> list[str]:
@@ -63,8 +75,8 @@ def select_topics(args, available) -> list[str]:
         if missing:
             raise CliError(f"topic(s) {', '.join(missing)} not in the bag (it has {', '.join(available)})")
         topics = [t for t in topics if t in args.topics]
-    if args.clock and "/clock" not in topics:
-        topics.append("/clock")
+    if args.clock and CLOCK not in topics:
+        topics.append(CLOCK)
     if not topics:
         raise CliError("no topics to play")
     return topics
@@ -77,6 +89,33 @@ def load_messages(reader: BagReader, topics, start_offset: float):
         first = messages[0][0]
         messages = [m for m in messages if m[0] - first >= start_offset * 1e9]
     return messages
+
+
+@dataclass(frozen=True)
+class Send:
+    """One publication of a playback pass."""
+
+    due_s: float           # after the start of the pass: bag time since the first message / rate
+    topic: str
+    stamp_ns: int          # the message's recorded log time (bag time)
+    data: bytes | None     # raw CDR as recorded; None: a --clock tick of ``stamp_ns``
+
+
+def playback_plan(messages, rate: float = 1.0, clock: bool = False) -> list[Send]:
+    """What one pass publishes, in order and when: ``messages`` are (log_time_ns, topic, data)
+    in recorded order; with ``clock``, a tick of the bag time goes out just before the first
+    message of each new recorded instant."""
+    if not messages:
+        return []
+    first = messages[0][0]
+    plan, last_instant = [], None
+    for log_time, topic, data in messages:
+        due = (log_time - first) / 1e9 / rate
+        if clock and log_time != last_instant:
+            plan.append(Send(due, CLOCK, log_time, None))
+            last_instant = log_time
+        plan.append(Send(due, topic, log_time, data))
+    return plan
 
 
 def _sleep_until(target: float, context) -> bool:
@@ -100,7 +139,7 @@ def main(args) -> int:
     except BagError as exc:
         raise CliError(str(exc)) from None
     topics = select_topics(args, [t for t in info if info[t].count > 0 or t == "/clock"])
-    played = [t for t in topics if not (args.clock and t == "/clock")]
+    played = [t for t in topics if not (args.clock and t == CLOCK)]
     messages = load_messages(reader, played, args.start_offset)
     truncation = reader.truncation
     if truncation:
@@ -110,9 +149,9 @@ def main(args) -> int:
         raise CliError(f"bag '{args.bag}' has no messages to play on {', '.join(played)}")
 
     ensure_localhost_discovery()
-    import importlib
-
     import rclpy
+
+    from ...ros.message_types import UnknownMessageType, message_class
 
     rclpy.init()
     node = rclpy.create_node("replay")
@@ -121,14 +160,16 @@ def main(args) -> int:
         publishers = {}
         for topic in topics:
             entry = info.get(topic)
-            type_name = entry.type if entry else "rosgraph_msgs/msg/Clock"
-            package, kind, name = type_name.split("/")
-            cls = getattr(importlib.import_module(f"{package}.{kind}"), name)
+            type_name = entry.type if entry else BY_NAME[topic].type       # --clock without a recorded one
+            try:
+                cls = message_class(type_name)
+            except UnknownMessageType as exc:
+                raise CliError(f"{topic}: {exc}") from None
             publishers[topic] = node.create_publisher(cls, topic, qos_from_profiles(
                 entry.qos_profiles if entry else [], topic))
         if args.wait_for_subscribers > 0:
-            # /clock only counts with --clock: a recorded /clock has no consumer in a wall-time graph
-            waited = {t: p for t, p in publishers.items() if t != "/clock" or args.clock}
+            # the clock only counts with --clock: a recorded /clock has no consumer in a wall-time graph
+            waited = {t: p for t, p in publishers.items() if t != CLOCK or args.clock}
             deadline = time.monotonic() + args.wait_timeout
             while any(p.get_subscription_count() < args.wait_for_subscribers for p in waited.values()):
                 if time.monotonic() > deadline:
@@ -137,26 +178,23 @@ def main(args) -> int:
                                    f"on {', '.join(short)}")
                 if not _sleep_until(time.monotonic() + 0.02, node.context):
                     return 0
-        clock_pub = publishers.get("/clock") if args.clock else None
-        if clock_pub is not None:
-            from rosgraph_msgs.msg import Clock
+        plan = playback_plan(messages, args.rate, clock=args.clock)
+        Clock = message_class(CLOCK_TOPIC.type) if args.clock else None
         count = 0
         interrupted = False
         while not interrupted:
             start = time.monotonic()
-            first = messages[0][0]
-            last_clock = None
-            for log_time, topic, data in messages:
-                if not _sleep_until(start + (log_time - first) / 1e9 / args.rate, node.context):
+            for send in plan:
+                if not _sleep_until(start + send.due_s, node.context):
                     interrupted = True
                     break
-                if clock_pub is not None and log_time != last_clock:
+                if send.data is None:
                     tick = Clock()
-                    tick.clock.sec, tick.clock.nanosec = divmod(log_time, 1_000_000_000)
-                    clock_pub.publish(tick)
-                    last_clock = log_time
-                publishers[topic].publish(data)   # raw CDR bytes, published as recorded
-                count += 1
+                    tick.clock.sec, tick.clock.nanosec = divmod(send.stamp_ns, 1_000_000_000)
+                    publishers[send.topic].publish(tick)
+                else:
+                    publishers[send.topic].publish(send.data)   # raw CDR bytes, published as recorded
+                    count += 1
             if not args.loop:
                 break
         if not interrupted:
