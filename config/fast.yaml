@@ -1,4 +1,4 @@
-# Overlay: fast dead-zone tuning on BOTH models (issue #8, docs/extremum_seeking.md). Load it last:
+# Overlay: fast dead-zone tuning on BOTH models (issue #8, README: Extremum seeking beyond the thesis). Load it last:
 #   deadzone-es simulate --config config/physical.yaml --config config/fast.yaml
 #   deadzone-es simulate --config config/physical.yaml --config config/clmoesp.yaml --config config/fast.yaml
 #   ros2 run deadzone_es_ros extremum_seeker --ros-args --params-file config/physical.yaml --params-file config/fast.yaml
@@ -13,7 +13,7 @@
       t_end: 60.0
     extremum_seeker:
       estimator: secant
-      auto_tune: 1
+      auto_tune: true
       auto_window: 10.0             # [s] of theta before the start: period and J(delta_hat0)
       start_time: 20.0              # [s]; the pre-ES window must fit before it
       gain: 1.0                     # secant: fraction of the secant step taken

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from deadzone_es_ros.core.topology import DATA_QOS as TOPOLOGY_DATA_QOS
 from deadzone_es_ros.core.simulation import simulate
 from deadzone_es_ros.core.summary import run_summary
 from deadzone_es_ros.core.topology import TOPICS
@@ -129,7 +130,7 @@ def test_metadata_yaml_agrees_with_the_mcap_file(tmp_path):
         assert meta["type_description_hash"].startswith("RIHS01_")
         qos = meta["offered_qos_profiles"]       # v9: a list of QoS dicts, same as the channel's YAML
         assert qos == yaml.safe_load(channel.metadata["offered_qos_profiles"])
-        assert qos[0]["reliability"] == "reliable" and qos[0]["history"] == "keep_last" and qos[0]["depth"] == 100
+        assert qos[0]["reliability"] == "reliable" and qos[0]["history"] == "keep_last" and qos[0]["depth"] == TOPOLOGY_DATA_QOS.depth
     serialized = yaml.safe_load(records[ROSBAG2_METADATA_NAME]["serialized_metadata"])
     assert serialized == info
 

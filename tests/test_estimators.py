@@ -56,7 +56,7 @@ def test_the_new_estimators_are_registered_with_their_settings_in_the_parameter_
 def test_each_estimator_moves_toward_the_minimum_and_holds_there(estimator, shape):
     if estimator in ("hpf", "newton", "lsq") and shape == "one_sided":
         pytest.skip("a dither-based gradient of 1e-6 per unit moves delta_hat by ~1e-8 per sample: "
-                    "the flat side is beyond them (docs/extremum_seeking.md)")
+                    "the flat side is beyond them (README: Extremum seeking beyond the thesis)")
     starts = np.array([0.5, 3.5]) if shape != "one_sided" else np.array([0.5, 3.0])
     seeker = _seeker(estimator, batch=2, delta_hat_initial=starts)
     steps = 3000 if estimator == "secant" else 8000

@@ -16,7 +16,7 @@ import pytest
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from deadzone_es_ros.cli.verbs.replay import Send, playback_plan, qos_spec_from_profiles  # noqa: E402
-from deadzone_es_ros.core.topology import BY_NAME, PLANT_OUTPUT_TOPICS  # noqa: E402
+from deadzone_es_ros.core.topology import DATA_QOS, BY_NAME, PLANT_OUTPUT_TOPICS  # noqa: E402
 from deadzone_es_ros.io.bag import BagWriter  # noqa: E402
 
 from .paths import DEADLINE_S, ROOT, ros_domain, wait_for  # noqa: E402
@@ -89,9 +89,10 @@ def test_replay_qos_is_the_recorded_offer_else_the_graph_qos():
     assert qos_spec_from_profiles([], "/theta") == BY_NAME["/theta"].qos
     offered = qos_spec_from_profiles([{"reliability": "best_effort", "durability": "transient_local",
                                        "depth": 500}], "/theta")
-    assert (offered.reliability, offered.durability, offered.depth) == ("best_effort", "transient_local", 500)
+    assert (offered.reliability, offered.durability) == ("best_effort", "transient_local")
+    assert offered.depth == max(500, BY_NAME["/theta"].qos.depth)          # never shallower than the graph's
     unnamed = qos_spec_from_profiles([{"reliability": "system_default", "durability": "unknown"}], "/x")
-    assert (unnamed.reliability, unnamed.durability, unnamed.depth) == ("reliable", "volatile", 100)
+    assert (unnamed.reliability, unnamed.durability, unnamed.depth) == ("reliable", "volatile", DATA_QOS.depth)
 
 
 def test_replay_rejects_a_topic_the_bag_does_not_have(tmp_path):

@@ -22,7 +22,7 @@ from ..io.parameter_files import default_config_path, load_config
 MODEL_FILES = {"physical": ("physical.yaml",), "clmoesp": ("physical.yaml", "clmoesp.yaml")}
 
 _DITHER = {"extremum_seeker.period": 600, "extremum_seeker.amplitude": 0.15, "extremum_seeker.phase": 100,
-           "extremum_seeker.auto_tune": 1}
+           "extremum_seeker.auto_tune": True}
 #: estimator -> (parameter files added after the model's, overrides)
 PRESETS: dict[str, tuple[tuple[str, ...], dict]] = {
     "mopp": ((), {}),                                                     # the thesis as printed

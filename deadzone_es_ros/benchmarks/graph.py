@@ -34,8 +34,9 @@ def add_arguments(parser) -> None:
 
 
 def _pct(values, q) -> float | None:
-    values = np.asarray(values, dtype=float)
-    return float(np.percentile(values, q)) if values.size else None
+    from ..core.summary import percentiles
+
+    return percentiles(values, (q,))[f"p{q}"]
 
 
 # -- ping-pong -----------------------------------------------------------------------------------

@@ -59,7 +59,7 @@ class ExtremumSeekerConfig:
     stale_periods: int
     sample_time: float
     # -- estimators beyond the thesis (core/estimators.py); defaults = the parameter table's --
-    auto_tune: int = 0                # 1: limit-cycle period and J(δ̂0) measured from θ before ES start
+    auto_tune: bool = False           # true: limit-cycle period and J(δ̂0) measured from θ before ES start
     auto_window: int = 1000           # samples of θ before the start the auto-tuning looks at
     highpass_ratio: float = 0.5       # hpf: high-pass cutoff / dither frequency
     lowpass_ratio: float = 0.5        # hpf, newton: low-pass cutoff / dither frequency

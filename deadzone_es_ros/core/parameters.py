@@ -27,7 +27,7 @@ _INF = math.inf
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One parameter: type (``double``, ``integer``, ``string``, ``double_array``), default, range.
+    """One parameter: type (``bool``, ``double``, ``integer``, ``string``, ``double_array``), default, range.
 
     ``choices`` may be a callable so that registries filled at import time (models,
     gradient estimators) give the current list.
@@ -193,7 +193,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "gradient estimator: mopp = demodulation + mean over the perturbation period (§3.1); hpf = "
                   "high-/low-pass demodulation; newton = Newton ES (gradient and Hessian from the dither); "
                   "lsq = sliding least-squares slope of J against delta; secant = hold-and-measure over "
-                  "whole limit-cycle periods, secant step toward J = 0 (docs/extremum_seeking.md)",
+                  "whole limit-cycle periods, secant step toward J = 0 (README: Extremum seeking beyond the thesis)",
                   choices=_estimator_names, nodes=_ES),
     ParameterSpec("extremum_seeker.amplitude", "double", 0.0625, "dither amplitude a", 0.0, 100.0, True,
                   nodes=_ES),
@@ -217,11 +217,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=("continuous", "restart"), nodes=_ES),
     ParameterSpec("extremum_seeker.stale_periods", "integer", 20,
                   "theta silent for this many periods freezes adaptation (real time)", 1, 10**6, nodes=_ES),
-    # -- gradient estimators beyond the thesis (core/estimators.py, docs/extremum_seeking.md) ------
-    ParameterSpec("extremum_seeker.auto_tune", "integer", 0,
-                  "1 = measure the limit-cycle period and J(delta_hat0) from theta before the ES starts and "
-                  "derive the estimator's windows from them (secant: hold period; lsq: window); 0 = as set",
-                  0, 1, nodes=_ES),
+    # -- gradient estimators beyond the thesis (core/estimators.py, README: Extremum seeking beyond the thesis) ------
+    ParameterSpec("extremum_seeker.auto_tune", "bool", False,
+                  "true: measure the limit-cycle period and J(delta_hat0) from theta before the ES starts and "
+                  "derive the estimator's windows from them (secant: hold period; lsq: window); false: as set", nodes=_ES),
     ParameterSpec("extremum_seeker.auto_window", "double", 10.0,
                   "auto_tune: seconds of theta before the ES start the period is measured from", 0.0, 1e5, True,
                   nodes=_ES),
@@ -290,6 +289,10 @@ def canonical_names(params: Mapping[str, Any]) -> dict[str, Any]:
 def check_value(spec: ParameterSpec, value: Any) -> Any:
     """Type- and range-check one value; return it normalised (float/int/str/tuple)."""
     where = f"parameter '{spec.name}'"
+    if spec.kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
     if spec.kind == "string":
         if not isinstance(value, str):
             raise ConfigError(f"{where}: expected a string, got {value!r}")

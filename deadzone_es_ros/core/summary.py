@@ -76,3 +76,20 @@ def percentiles(samples, qs=(50, 99)) -> dict:
         return {f"p{q}": None for q in qs}
     arr = np.asarray(samples, dtype=float)
     return {f"p{q}": float(np.percentile(arr, q)) for q in qs}
+
+
+def span_rate(count: int, first: float, last: float) -> float | None:
+    """Messages per second over a span: (count − 1) / (last − first); None for < 2 or no span."""
+    return (count - 1) / (last - first) if count >= 2 and last > first else None
+
+
+def period_stats(times) -> dict | None:
+    """Period statistics of arrival ``times`` [s]: mean rate [Hz] (= :func:`span_rate`), min/max/std
+    of the period [s] and how many periods; None for fewer than 2 samples."""
+    t = np.asarray(times, dtype=float)
+    if t.size < 2:
+        return None
+    periods = np.diff(t)
+    rate = span_rate(int(t.size), float(t[0]), float(t[-1]))
+    return {"rate": math.inf if rate is None else rate, "min": float(periods.min()),
+            "max": float(periods.max()), "std": float(periods.std()), "window": int(periods.size)}

@@ -32,11 +32,15 @@ class QosSpec:
     depth: int = 100
 
 
-#: Every data topic: RELIABLE, KEEP_LAST 100, VOLATILE.
-DATA_QOS = QosSpec()
+#: Every data topic: RELIABLE, KEEP_LAST, VOLATILE. The writer's history is deep (10 000
+#: samples, ≈ 12 s of a lockstep run) because a reliable KEEP_LAST writer drops the oldest
+#: unacknowledged sample when its history is full: with 100, a recorder or observer that fell
+#: more than 100 steps behind on a loaded host lost messages. Depth is not part of QoS
+#: matching, so any reader still matches.
+DATA_QOS = QosSpec(depth=10_000)
 #: /clock: RELIABLE too, so it also matches rclpy TimeSource's best-effort reader and lets the
 #: recorder and observers keep every tick (a best-effort /clock lost some 0.05 % in transport).
-CLOCK_QOS = QosSpec()
+CLOCK_QOS = DATA_QOS
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from ..core.config import ExperimentConfig, build_config
 from ..core.errors import ConfigError
 from ..core.parameters import RENAMED, SPECS, ParameterSpec, check_value, did_you_mean, specs_for
 
-_TYPES = {"double": Parameter.Type.DOUBLE, "integer": Parameter.Type.INTEGER,
+_TYPES = {"bool": Parameter.Type.BOOL, "double": Parameter.Type.DOUBLE, "integer": Parameter.Type.INTEGER,
           "string": Parameter.Type.STRING, "double_array": Parameter.Type.DOUBLE_ARRAY}
 #: Parameters every rclpy node has.
 _ROS_PARAMETERS = {"use_sim_time", "start_type_description_service"}

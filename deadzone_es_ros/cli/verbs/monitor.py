@@ -76,14 +76,9 @@ class RateWindow:
 
     def stats(self) -> dict | None:
         """mean rate [Hz], min/max/std of the period [s], periods in the window; None if < 2 samples."""
-        if len(self.times) < 2:
-            return None
-        t = list(self.times)
-        periods = [b - a for a, b in zip(t, t[1:])]
-        mean = sum(periods) / len(periods)
-        std = math.sqrt(sum((p - mean) ** 2 for p in periods) / len(periods))
-        return {"rate": 1.0 / mean if mean > 0 else math.inf, "min": min(periods), "max": max(periods),
-                "std": std, "window": len(periods)}
+        from ...core.summary import period_stats
+
+        return period_stats(self.times)
 
 
 def format_hz(topic: str, stats: dict | None) -> str:

@@ -12,6 +12,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from ...core.summary import span_rate
 from ...core.topology import topics_for
 from ...io.cdr import cdr_float64, clock_stamp_ns
 from ..guards import SequenceTracker
@@ -47,14 +48,13 @@ class Observation:
         observer's /clock at each receipt, lockstep) or wall time (only the messages received
         inside ``window`` = (t0, t1) monotonic seconds, if given)."""
         if sim_time:
-            n, first, last = self.sim_receipts.get(topic, (0, 0.0, 0.0))
-            return (n - 1) / (last - first) if n >= 2 and last > first else None
+            return span_rate(*self.sim_receipts.get(topic, (0, 0.0, 0.0)))
         times = self.receive_times.get(topic)
         if times is not None and window is not None:
             times = times[(times >= window[0]) & (times <= window[1])]
-        if times is None or len(times) < 2 or times[-1] <= times[0]:
+        if times is None or len(times) < 2:
             return None
-        return (len(times) - 1) / (times[-1] - times[0])
+        return span_rate(len(times), times[0], times[-1])
 
 
 class Observer:
