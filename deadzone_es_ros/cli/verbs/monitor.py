@@ -17,7 +17,6 @@ from __future__ import annotations
 
 HELP = "list / hz / echo / dashboard for a running graph (no ros2 CLI needed)"
 
-import math
 import os
 import sys
 import time
