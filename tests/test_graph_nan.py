@@ -37,9 +37,9 @@ def test_nan_on_every_input_is_rejected_logged_and_never_reaches_u_or_delta_hat(
     _inject(g, "/theta", lambda: Float64(data=float("inf")))
     _inject(g, "/delta", lambda: Float64(data=nan))
     _inject(g, "/measurement", lambda: JointState(name=["phi", "theta_dot", "u_applied"], position=[nan, 0.0, 0.0]))
-    rejections = {"plant": "/u: rejected non-finite sample",
-                  "extremum_seeker": "/theta: rejected non-finite sample",
-                  "controller": ("/delta: rejected non-finite sample", "/measurement: rejected non-finite sample")}
+    rejections = {"plant": "/u: rejected non-finite or implausible sample",
+                  "extremum_seeker": "/theta: rejected non-finite or implausible sample",
+                  "controller": ("/delta: rejected non-finite or implausible sample", "/measurement: rejected non-finite or implausible sample")}
 
     def all_rejected():
         logs = {name: g.log_text(name) for name in rejections}

@@ -26,6 +26,7 @@ class PlantConfig:
     process_noise_std: float
     measurement_noise_std: float
     seed: int
+    actuator_limit: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,7 @@ class ExtremumSeekerConfig:
     hold_max: int = 8                 # secant: at most this many measuring blocks per hold
     probe_step: float = 0.5           # secant: first probe δ̂0 + h
     step_limit: float = 2.0           # secant: largest move of δ̂ per hold
+    theta_limit: float = float("inf")  # |θ| beyond this is implausible: rejected like a non-finite sample
 
     @property
     def stale_after_s(self) -> float:
@@ -115,7 +117,8 @@ def build_config(params: Mapping[str, Any]) -> ExperimentConfig:
     v = check_parameters(params)
     plant = PlantConfig(model=v["plant.model"], true_dead_zone=v["true_dead_zone"], tilt_limit=v["tilt_limit"],
                         process_noise_std=v["process_noise_std"],
-                        measurement_noise_std=v["measurement_noise_std"], seed=v["seed"])
+                        measurement_noise_std=v["measurement_noise_std"], seed=v["seed"],
+                        actuator_limit=v["actuator_limit"])
     controller = ControllerConfig(
         design_model=v["controller.design_model"] or v["plant.model"],
         state_weight=v["controller.state_weight"], input_weight=v["controller.input_weight"],
@@ -145,6 +148,7 @@ def _seeker_config(v: Mapping[str, Any]) -> ExtremumSeekerConfig:
         gain=v["extremum_seeker.gain"], phase=v["extremum_seeker.phase"], cost_window=window,
         start_step=start_step, delta_hat_initial=initial, delta_hat_min=low, delta_hat_max=high,
         mopp_fill=v["extremum_seeker.mopp_fill"], stale_periods=v["extremum_seeker.stale_periods"],
+        theta_limit=v["extremum_seeker.theta_limit"],
         sample_time=v["sample_time"],
         auto_tune=v["extremum_seeker.auto_tune"],
         auto_window=steps_for(v["extremum_seeker.auto_window"], v["sample_time"]),

@@ -121,6 +121,11 @@ class ExtremumSeeker:
         self.delta = self._applied(self.k)
         return self.delta
 
+    def accepts(self, theta: float) -> bool:
+        """θ is a sample the seeker can use: finite and within ±``theta_limit`` (a diverging plant
+        or a stray publisher can send 1e308, whose square would make J infinite)."""
+        return bool(abs(theta) <= self.config.theta_limit)         # False for NaN too
+
     def theta_silent(self, silent_s: float) -> bool:
         """θ has been silent for ``silent_s`` seconds: past ``stale_periods`` samples, freeze
         adaptation until N fresh samples have refilled the cost window. True when this call

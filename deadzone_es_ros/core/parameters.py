@@ -94,6 +94,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("measurement_noise_std", "double", 0.0, "std of the sensor noise; 0 = deterministic",
                   0.0, 100.0, nodes=_PLANT),
     ParameterSpec("seed", "integer", 0, "seed of the plant's noise", 0, 2**31 - 1, nodes=_PLANT),
+    ParameterSpec("actuator_limit", "double", 20.0,
+                  "|u| [A] the actuator can apply (motor current limit): u beyond it is saturated; above the "
+                  "thesis runs' peak of 6.8 A", 0.0, 1e6, True, nodes=_PLANT),
     ParameterSpec("simulation.t_end", "double", 1000.0, "length of a run [s]", 0.0, 1e7, True, nodes=_PLANT),
     # -- the physical model, Table 4.1 (E in the Appendix D form) -----------------------------
     _physical("M", 0.071, "wheel mass M [kg]"),
@@ -217,6 +220,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=("continuous", "restart"), nodes=_ES),
     ParameterSpec("extremum_seeker.stale_periods", "integer", 20,
                   "theta silent for this many periods freezes adaptation (real time)", 1, 10**6, nodes=_ES),
+    ParameterSpec("extremum_seeker.theta_limit", "double", 10.0,
+                  "|theta| beyond this is not physically plausible: the sample is rejected like a non-finite "
+                  "one (J, xi and delta_hat stay finite)", 0.0, 1e6, True, nodes=_ES),
     # -- gradient estimators beyond the thesis (core/estimators.py, README: Extremum seeking beyond the thesis) ------
     ParameterSpec("extremum_seeker.auto_tune", "bool", False,
                   "true: measure the limit-cycle period and J(delta_hat0) from theta before the ES starts and "

@@ -18,9 +18,11 @@ class WheelPlant:
     """
 
     def __init__(self, model: WheelModel, true_dead_zone, batch: int = 1,
-                 process_noise_std: float = 0.0, measurement_noise_std: float = 0.0, seed: int = 0):
+                 process_noise_std: float = 0.0, measurement_noise_std: float = 0.0, seed: int = 0,
+                 actuator_limit: float = np.inf):
         self.model = model
         self.true_dead_zone = true_dead_zone
+        self.actuator_limit = actuator_limit
         self._At = model.A.T.copy()
         self._B = model.B.copy()
         self._Ct = model.C.T.copy()
@@ -49,8 +51,9 @@ class WheelPlant:
         return y
 
     def step(self, u):
-        """Apply u(k); return (u_applied, y(k), θ(k)) and advance x to x(k+1)."""
-        u_applied = dead_zone(u, self.true_dead_zone)
+        """Apply u(k), saturated to ±actuator_limit; return (u_applied, y(k), θ(k)) and advance x."""
+        limit = self.actuator_limit
+        u_applied = dead_zone(np.minimum(np.maximum(u, -limit), limit), self.true_dead_zone)
         if self.process_noise_std:
             u_applied = u_applied + self._rng.normal(0.0, self.process_noise_std, u_applied.shape)
         theta = self.x[:, self._theta].copy()

@@ -54,23 +54,26 @@ class SequenceCheck(SequenceTracker):
 
 
 class NanGuard:
-    """Rejects non-finite samples; logs once per burst of bad samples and counts them all."""
+    """Rejects non-finite samples (or those ``valid`` refuses, e.g. beyond a plausible bound);
+    logs once per burst of bad samples and counts them all."""
 
-    def __init__(self, node, topic: str, action: str):
+    def __init__(self, node, topic: str, action: str, valid=math.isfinite):
         self._logger = node.get_logger()
         self.topic = topic
         self.action = action
+        self.valid = valid
         self.rejected = 0
         self._burst = 0
 
     def accept(self, *values: float) -> bool:
-        if all(math.isfinite(v) for v in values):
+        valid = self.valid
+        if all(valid(v) for v in values):
             if self._burst:
                 self._logger.warning(f"{self.topic}: finite samples again after {self._burst} rejected")
                 self._burst = 0
             return True
         self.rejected += 1
         if self._burst == 0:
-            self._logger.error(f"{self.topic}: rejected non-finite sample {values!r}; {self.action}")
+            self._logger.error(f"{self.topic}: rejected non-finite or implausible sample {values!r}; {self.action}")
         self._burst += 1
         return False

@@ -47,7 +47,8 @@ class ExtremumSeekerNode(Node):
         self.outputs = {topic.series: self.create_publisher(Float64, topic.relative, topic_qos(topic.name))
                         for topic in _OUTPUTS}
         self.seq_theta = SequenceCheck(self, _THETA.name)
-        self.guard_theta = NanGuard(self, _THETA.name, "skipping the sample and holding delta_hat")
+        self.guard_theta = NanGuard(self, _THETA.name, "skipping the sample and holding delta_hat",
+                                    valid=self.seeker.accepts)
         self.create_subscription(Float64, _THETA.relative, self.on_theta, topic_qos(_THETA.name))
         self.create_service(SetBool, "~/enable", self.on_enable)
         self.create_service(Trigger, "~/reset", self.on_reset)
