@@ -1,65 +1,149 @@
-"""Non-finite samples injected on /u, /theta, /measurement and /delta never reach u or δ̂."""
+"""Bad samples on the graph's inputs: non-finite or implausible values from an input's only
+publisher are rejected and never reach u or δ̂; a second publisher on an input (a stray node,
+``ros2 topic pub``) is refused in real time and can never shift the lockstep step count."""
 
 import numpy as np
 import pytest
 
-from tests.paths import wait_for
+from tests.paths import PHYSICAL, wait_for
 
 pytestmark = pytest.mark.graph
 
-COUNT = 5
 
-
-def _inject(graph, topic, make, readers=2):
-    """Publish COUNT samples on ``topic`` once the node and the observer (``readers``) match."""
+def _publisher(graph, topic, readers=1):
     from deadzone_es_ros.core.topology import BY_NAME
     from deadzone_es_ros.ros.message_types import message_class
     from deadzone_es_ros.ros.qos import topic_qos
 
     publisher = graph.observer.node.create_publisher(message_class(BY_NAME[topic].type), topic, topic_qos(topic))
-    wait_for(lambda: publisher.get_subscription_count() >= readers, what=f"injector on {topic} matched")
-    for _ in range(COUNT):
-        publisher.publish(make())
+    wait_for(lambda: publisher.get_subscription_count() >= readers, what=f"test publisher on {topic} matched")
+    return publisher
 
 
-def _non_finite(values):
-    return int(np.count_nonzero(~np.isfinite(values)))
+class _Stray:
+    """A second publisher on ``topic`` in a node of its own (its own context, nobody spins it, so
+    it can be destroyed while the observer's executor runs)."""
+
+    def __init__(self, graph, topic, readers):
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from deadzone_es_ros.core.topology import BY_NAME
+        from deadzone_es_ros.ros.message_types import message_class
+        from deadzone_es_ros.ros.qos import topic_qos
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=graph.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("stray_publisher", context=self.context, start_parameter_services=False)
+        self.publisher = self.node.create_publisher(message_class(BY_NAME[topic].type), topic, topic_qos(topic))
+        wait_for(lambda: self.publisher.get_subscription_count() >= readers, what=f"stray publisher on {topic}")
+
+    def close(self):
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
 
 
-def test_nan_on_every_input_is_rejected_logged_and_never_reaches_u_or_delta_hat(graph):
+def _logged(graph, node, text):
+    wait_for(lambda: text in graph.log_text(node), what=f"{node} logging {text!r}")
+
+
+def test_non_finite_and_implausible_theta_is_rejected_and_delta_hat_stays_finite(graph):
+    from std_msgs.msg import Float64
+
+    g = graph({"extremum_seeker.start_time": 0.0}, mode="realtime", nodes=("extremum_seeker",), observers=0)
+    theta = _publisher(g, "/theta")
+    for k, value in enumerate([0.05] * 10 + [float("inf"), float("nan"), 1e308] + [0.05] * 10):
+        before = g.observer.count("/delta_hat")
+        theta.publish(Float64(data=value))
+        wait_for(lambda: g.observer.count("/delta_hat") > before, what=f"the answer to θ #{k}")
+    _logged(g, "extremum_seeker", "/theta: rejected non-finite or implausible sample")
+    result = g.stop()
+    for name in ("delta", "delta_hat", "cost", "gradient"):
+        assert np.all(np.isfinite(result.observed.series(name))), name
+    assert result.exit_codes == {"extremum_seeker": 0}
+
+
+def test_nan_u_is_rejected_and_the_plant_steps_on_the_last_valid_u(graph):
+    from std_msgs.msg import Float64
+
+    g = graph({"simulation.t_end": 1000.0}, mode="realtime", nodes=("plant",), observers=0)
+    u = _publisher(g, "/u")
+    u.publish(Float64(data=0.5))
+    wait_for(lambda: g.observer.count("/theta") >= 10, what="the plant stepping")
+    for _ in range(5):
+        u.publish(Float64(data=float("nan")))
+    _logged(g, "plant", "/u: rejected non-finite or implausible sample")
+    count = g.observer.count("/theta")
+    wait_for(lambda: g.observer.count("/theta") >= count + 20, what="20 more plant steps")
+    result = g.stop()
+    assert np.all(np.isfinite(result.observed.series("theta")))
+    assert result.exit_codes == {"plant": 0} and result.reports["plant"]["rejected_u"] == 5
+
+
+def test_nan_delta_and_measurement_are_rejected_and_u_stays_finite(graph):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    g = graph({"simulation.t_end": 1000.0, "extremum_seeker.start_time": 0.0}, mode="realtime")
-    wait_for(lambda: g.observer.count("/delta_hat") >= 20, what="the loop running (20 δ̂)")
-    nan = float("nan")
-    _inject(g, "/u", lambda: Float64(data=nan))
-    _inject(g, "/theta", lambda: Float64(data=float("inf")))
-    _inject(g, "/delta", lambda: Float64(data=nan))
-    _inject(g, "/measurement", lambda: JointState(name=["phi", "theta_dot", "u_applied"], position=[nan, 0.0, 0.0]))
-    rejections = {"plant": "/u: rejected non-finite or implausible sample",
-                  "extremum_seeker": "/theta: rejected non-finite or implausible sample",
-                  "controller": ("/delta: rejected non-finite or implausible sample", "/measurement: rejected non-finite or implausible sample")}
-
-    def all_rejected():
-        logs = {name: g.log_text(name) for name in rejections}
-        return all(all(line in logs[name] for line in ((lines,) if isinstance(lines, str) else lines))
-                   for name, lines in rejections.items())
-
-    wait_for(all_rejected, what="every node logging its rejection")
-    # the observer has the injected samples too; then the loop ran on after them
-    snap = lambda: g.observer.snapshot().values  # noqa: E731
-    wait_for(lambda: _non_finite(snap()["u"]) >= COUNT and _non_finite(snap()["theta"]) >= COUNT
-             and _non_finite(snap()["delta"]) >= COUNT, what="the observer receiving the injected samples")
-    after = g.observer.count("/delta_hat")
-    wait_for(lambda: g.observer.count("/delta_hat") >= after + 20, what="20 more steps after the injection")
+    g = graph({}, mode="realtime", nodes=("controller",), observers=0)
+    delta, measurement = _publisher(g, "/delta"), _publisher(g, "/measurement")
+    delta.publish(Float64(data=1.0))
+    wait_for(lambda: g.observer.count("/u") >= 1, what="u(0)")
+    delta.publish(Float64(data=float("nan")))
+    for k in range(20):
+        value = float("nan") if k == 5 else 0.01
+        before = g.observer.count("/u")
+        measurement.publish(JointState(name=["phi", "theta_dot", "u_applied"], position=[value, 0.0, 0.0]))
+        wait_for(lambda: g.observer.count("/u") > before, what=f"u answering measurement #{k}")
+    _logged(g, "controller", "/delta: rejected non-finite or implausible sample")
+    _logged(g, "controller", "/measurement: rejected non-finite or implausible sample")
     result = g.stop()
-    seen = result.observed
+    assert np.all(np.isfinite(result.observed.series("u"))) and result.exit_codes == {"controller": 0}
 
-    assert result.exit_codes == {"plant": 0, "controller": 0, "extremum_seeker": 0}, (result.killed, result.logs)
-    assert _non_finite(seen.series("u")) == COUNT          # only the test's own NaNs on /u
-    assert _non_finite(seen.series("theta")) == COUNT      # the test's own infs on /theta
-    assert _non_finite(seen.series("delta")) == COUNT      # the test's own
-    assert np.all(np.isfinite(seen.series("delta_hat")))
-    assert np.all(np.isfinite(seen.series("cost")))
-    assert "Traceback" not in "".join(result.logs.values())
+
+def test_a_second_publisher_on_u_is_refused_in_real_time_until_it_is_gone(graph):
+    """The plant alone at rest (x(0) = 0, u inside the dead-zone: θ stays 0 whatever it applies)."""
+    from std_msgs.msg import Float64
+
+    g = graph({"simulation.t_end": 1000.0, "physical.initial_state": [0.0, 0.0, 0.0, 0.0]},
+              mode="realtime", nodes=("plant",), observers=0)
+    u = _publisher(g, "/u")
+    u.publish(Float64(data=0.5))
+    wait_for(lambda: g.observer.count("/theta") >= 10, what="the plant stepping")
+    stray = _Stray(g, "/u", readers=2)            # the plant and the observer
+    stray.publisher.publish(Float64(data=5.0))
+    u.publish(Float64(data=0.5))
+    _logged(g, "plant", "/u: 2 publishers (")
+    stray.close()
+
+    def accepted_again():
+        u.publish(Float64(data=0.5))
+        return "/u: one publisher again" in g.log_text("plant")
+    wait_for(accepted_again, what="the plant accepting /u again", poll=0.2)
+    result = g.stop()
+    assert result.exit_codes == {"plant": 0}, result.logs
+    assert result.reports["plant"]["refused_u"] >= 1      # (the names are whatever discovery knows by then)
+    assert np.all(result.observed.series("theta") == 0.0)
+
+
+def test_a_stray_u_never_shifts_the_lockstep_step_count(graph):
+    from std_msgs.msg import Float64
+
+    from deadzone_es_ros.core.simulation import simulate
+    from deadzone_es_ros.io.parameter_files import load_config
+
+    overrides = {"simulation.t_end": 20.0, "extremum_seeker.start_time": 5.0}
+    g = graph(overrides, mode="lockstep")
+    stray = _Stray(g, "/u", readers=2)
+    wait_for(lambda: g.observer.count("/theta") >= 100, what="100 lockstep steps")
+    stray.publisher.publish(Float64(data=float("nan")))
+    stray.publisher.publish(Float64(data=3.0))
+    reason = g.run(timeout=600, stall_s=60)
+    result = g.stop()
+    stray.close()
+    assert reason == "done", (reason, g.log_tails())
+    _ = [line for line in result.logs["plant"].splitlines() if "not the next of the loop" in line]
+    assert _, result.logs["plant"]
+    reference = simulate(load_config([PHYSICAL], **overrides))
+    for name in ("theta", "delta_hat"):
+        assert np.array_equal(result.observed.series(name)[:reference.steps], reference[name]), name

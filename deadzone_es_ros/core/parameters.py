@@ -78,8 +78,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("observers", "integer", 0,
                   "lockstep: extra subscribers (recorder, monitor) each publisher waits for before the first step",
                   0, 1000, nodes=_ALL),
-    ParameterSpec("match_timeout", "double", 15.0,
-                  "seconds a node waits for its graph peers to match before it gives up", 0.0, 86400.0, True,
+    ParameterSpec("match_timeout", "double", 0.0,
+                  "seconds a node waits for its graph peers to match before it gives up; 0 = as long as it "
+                  "takes (it spins meanwhile and says every 5 s what it waits for)", 0.0, 86400.0,
                   nodes=_ALL),
     # -- the plant (the robot, or its model) --------------------------------------------------
     ParameterSpec("plant.model", "string", "physical",

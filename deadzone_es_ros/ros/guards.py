@@ -77,3 +77,55 @@ class NanGuard:
             self._logger.error(f"{self.topic}: rejected non-finite or implausible sample {values!r}; {self.action}")
         self._burst += 1
         return False
+
+
+class InputGate:
+    """Decides which messages of one input a node acts on.
+
+    * Lockstep: only the next publication sequence number of the publisher it follows, so a
+      stray or duplicate message (``ros2 topic pub --once /u …``, a replay) never shifts the
+      step count: steps are identified by sequence, not by counting arrivals.
+    * Real time: only while the input has exactly one publisher. A second one (a stray plant,
+      a replay left running) makes the node refuse the input and hold safe until one is gone;
+      both publishers are named in the log, once.
+    """
+
+    def __init__(self, node, topic: str, lockstep: bool, hold: str):
+        self._node = node
+        self.topic = topic
+        self.lockstep = lockstep
+        self.hold = hold
+        self.subscription = None       # set once the node created it
+        self.refused = 0
+        self.conflict = False
+        self._last: int | None = None
+
+    def admit(self, info) -> bool:
+        if self.lockstep:
+            sequence = sequence_number(info)
+            if sequence and self._last is not None and sequence != self._last + 1:
+                self._refuse(f"publication #{sequence} is not the next of the loop (#{self._last + 1}): "
+                             "a second publisher or a duplicate; ignored")
+                return False
+            if sequence:
+                self._last = sequence
+            return True
+        publishers = self.subscription.get_publisher_count() if self.subscription is not None else 1
+        if publishers <= 1:
+            if self.conflict:
+                self.conflict = False
+                self._node.get_logger().warning(f"{self.topic}: one publisher again; input accepted")
+            return True
+        if not self.conflict:
+            self.conflict = True
+            names = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
+                              self._node.get_publishers_info_by_topic(self.subscription.topic_name))
+            self._refuse(f"{publishers} publishers ({names}): input refused, {self.hold}, until one is gone")
+        else:
+            self.refused += 1
+        return False
+
+    def _refuse(self, why: str) -> None:
+        self.refused += 1
+        if self.refused == 1 or self.refused % 1000 == 0 or self.conflict:
+            self._node.get_logger().error(f"{self.topic}: {why}")

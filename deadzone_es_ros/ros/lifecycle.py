@@ -97,7 +97,7 @@ def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int
     """Spin (parameters and services answer) until each publisher has matched at least its
     subscriber count; a line every 5 s says what is still missing.
 
-    Raises ``TimeoutError`` naming the topics still short after ``timeout`` seconds, or
+    Raises ``TimeoutError`` naming the topics still short after ``timeout`` seconds (0: never), or
     ExternalShutdownException when SIGINT/SIGTERM shut the context down during the wait.
     """
     publishers = list(publishers)
@@ -112,7 +112,7 @@ def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int
             return
         detail = ", ".join(f"{topic} has {have}/{need} subscribers" for topic, have, need in short)
         now = time.monotonic()
-        if now - start > timeout:
+        if timeout and now - start > timeout:
             raise TimeoutError(f"{node.get_name()}: no match within match_timeout {timeout:g} s: {detail}")
         if now >= next_note:
             next_note = now + 5.0

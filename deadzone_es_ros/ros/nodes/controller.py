@@ -18,7 +18,7 @@ from std_msgs.msg import Float64
 from ...core.errors import ConfigError
 from ...core.loop import build_controller
 from ...core.topology import BY_NAME, readers
-from ..guards import NanGuard, SequenceCheck
+from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
@@ -52,8 +52,13 @@ class ControllerNode(Node):
         self.seq_delta = SequenceCheck(self, _DELTA.name)
         self.guard_meas = NanGuard(self, _MEASUREMENT.name, "skipping the filter update for this step")
         self.guard_delta = NanGuard(self, _DELTA.name, "keeping the last valid delta")
-        self.create_subscription(JointState, _MEASUREMENT.relative, self.on_measurement, topic_qos(_MEASUREMENT.name))
-        self.create_subscription(Float64, _DELTA.relative, self.on_delta, topic_qos(_DELTA.name))
+        lockstep = self.mode == "lockstep"
+        self.gate_meas = InputGate(self, _MEASUREMENT.name, lockstep, "the estimate is not updated")
+        self.gate_delta = InputGate(self, _DELTA.name, lockstep, "the last valid delta is kept")
+        self.gate_meas.subscription = self.create_subscription(
+            JointState, _MEASUREMENT.relative, self.on_measurement, topic_qos(_MEASUREMENT.name))
+        self.gate_delta.subscription = self.create_subscription(
+            Float64, _DELTA.relative, self.on_delta, topic_qos(_DELTA.name))
 
     def start(self, executor):
         params = self.config.parameters
@@ -84,7 +89,9 @@ class ControllerNode(Node):
         while self.ready and self.deltas and self.measured == self.k:
             self.publish_u(self.deltas.popleft())
 
-    def on_delta(self, msg: Float64, info=None):
+    def on_delta(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
+        if not self.gate_delta.admit(info):
+            return
         self.seq_delta(info)
         if self.guard_delta.accept(msg.data):
             self.delta_latest = np.array([msg.data])
@@ -96,7 +103,9 @@ class ControllerNode(Node):
         self.deltas.append(self.delta_latest.copy())
         self.try_publish()
 
-    def on_measurement(self, msg: JointState, info=None):
+    def on_measurement(self, msg: JointState, info):       # two required arguments: rclpy passes MessageInfo
+        if not self.gate_meas.admit(info):
+            return
         self.seq_meas(info)
         values = list(msg.position)
         if len(values) != self.outputs + 1:

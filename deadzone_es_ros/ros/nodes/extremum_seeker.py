@@ -21,7 +21,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from ...core.loop import build_seeker
 from ...core.topology import BY_NAME, published_by, readers
-from ..guards import NanGuard, SequenceCheck
+from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
@@ -49,7 +49,9 @@ class ExtremumSeekerNode(Node):
         self.seq_theta = SequenceCheck(self, _THETA.name)
         self.guard_theta = NanGuard(self, _THETA.name, "skipping the sample and holding delta_hat",
                                     valid=self.seeker.accepts)
-        self.create_subscription(Float64, _THETA.relative, self.on_theta, topic_qos(_THETA.name))
+        self.gate_theta = InputGate(self, _THETA.name, self.mode == "lockstep", "delta_hat is held")
+        self.gate_theta.subscription = self.create_subscription(Float64, _THETA.relative, self.on_theta,
+                                                                topic_qos(_THETA.name))
         self.create_service(SetBool, "~/enable", self.on_enable)
         self.create_service(Trigger, "~/reset", self.on_reset)
 
@@ -77,7 +79,9 @@ class ExtremumSeekerNode(Node):
                 f"{self.config.seeker.stale_after_s:g} s): adaptation frozen at delta_hat = "
                 f"{float(self.seeker.delta_hat[0]):.6g} until {self.seeker.refill} fresh samples have arrived")
 
-    def on_theta(self, msg: Float64, info=None):
+    def on_theta(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
+        if not self.gate_theta.admit(info):
+            return
         self.seq_theta(info)
         if not self.ready:
             return

@@ -24,7 +24,7 @@ from std_msgs.msg import Float64
 from ...core.loop import build_plant
 from ...core.summary import percentiles
 from ...core.topology import BY_NAME, readers
-from ..guards import NanGuard, SequenceCheck
+from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import NodeExit, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
@@ -63,7 +63,8 @@ class PlantNode(Node):
                           if self.mode == "lockstep" else None)
         self.u_seq = SequenceCheck(self, _U.name)
         self.u_guard = NanGuard(self, _U.name, "applying the last valid u instead")
-        self.create_subscription(Float64, _U.relative, self.on_u, topic_qos(_U.name))
+        self.u_gate = InputGate(self, _U.name, self.mode == "lockstep", "motor off (u = 0)")
+        self.u_gate.subscription = self.create_subscription(Float64, _U.relative, self.on_u, topic_qos(_U.name))
 
     # -- life cycle --------------------------------------------------------------------------
     def start(self, executor):
@@ -82,7 +83,7 @@ class PlantNode(Node):
     def report(self) -> dict:
         """What the plant measured: steps, late controls, rejected u, control latency."""
         return {"mode": self.mode, "ticks": self.k, "late_controls": self.late_controls,
-                "rejected_u": self.u_guard.rejected, "control_latency_us": percentiles(self.latencies_us)}
+                "rejected_u": self.u_guard.rejected, "refused_u": self.u_gate.refused, "control_latency_us": percentiles(self.latencies_us)}
 
     def finish(self):
         if self.mode == "realtime":
@@ -100,7 +101,11 @@ class PlantNode(Node):
         msg.clock.sec, msg.clock.nanosec = divmod(k * self.step_ns, 1_000_000_000)
         self.pub_clock.publish(msg)
 
-    def on_u(self, msg: Float64, info=None):
+    def on_u(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
+        if not self.u_gate.admit(info):
+            if self.mode == "realtime":
+                self.u_last = 0.0          # two controllers: neither is obeyed, the motor is off
+            return
         self.u_seq(info)
         value = msg.data
         if self.u_guard.accept(value):

@@ -50,8 +50,9 @@ RECORDABLE_TOPICS: tuple[str, ...] = tuple(topic.name for topic in TOPICS)
 #: Every other policy is the topic's QoS of the topology table (all RELIABLE, /clock too, so
 #: every tick is recorded: recorded count = published count for every topic).
 READER_DEPTH = 10000
-#: After SIGINT/SIGTERM: seconds spent taking already-queued messages (exit stays within 2 s).
-DRAIN_S = 1.2
+#: After SIGINT/SIGTERM: at most this many seconds taking what is already queued (a recorder
+#: starved by a busy host may be thousands of messages behind); it stops after 0.5 s without one.
+DRAIN_S = 30.0
 
 
 def _duration_ns(duration) -> int:
@@ -258,7 +259,7 @@ class Recorder(Node):
         print("[recorder] " + "\n".join(lines), file=sys.stderr, flush=True)
 
 
-def spin_until_signalled(node: Recorder, drain_s: float = DRAIN_S, quiet_s: float = 0.2) -> None:
+def spin_until_signalled(node: Recorder, drain_s: float = DRAIN_S, quiet_s: float = 0.5) -> None:
     """Spin until SIGINT/SIGTERM, then keep taking what is already queued (at most ``drain_s``,
     stopping after ``quiet_s`` without a message): messages the graph published just before
     it was signalled together with the recorder still reach the bag."""

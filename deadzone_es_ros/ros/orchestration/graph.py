@@ -286,7 +286,7 @@ class Graph:
             if self.observer and self.mode == "lockstep":
                 self.observer.drain()          # an idle lockstep graph: take what is still queued
         finally:
-            killed = self._children.stop(grace_s)    # even if a signal interrupted the drain
+            killed = self._children.stop(grace_s, last=("recorder",))   # even if a signal interrupted the drain
         if self.observer:
             self.observer.drain(timeout_s=2.0)
         observed = self.observer.snapshot() if self.observer else Observation({}, {}, {}, np.zeros(0, np.int64), {}, None)

@@ -265,12 +265,17 @@ class ProcessSet:
         except OSError:
             pass
 
-    def stop(self, grace_s: float = 5.0) -> list[str]:
-        """Stop every child (SIGINT, then SIGKILL after ``grace_s``); the names killed."""
+    def stop(self, grace_s: float = 5.0, last: tuple[str, ...] = (), last_grace_s: float = 60.0) -> list[str]:
+        """Stop every child (SIGINT, then SIGKILL after ``grace_s``); the names killed.
+
+        The children named in ``last`` (the recorder) are stopped only once the others are gone,
+        with ``last_grace_s``: a recorder behind a busy host still takes what is queued for it."""
         if self._state["stopped"]:
             return []
         try:
-            return terminate(self.processes, grace_s)
+            first = {n: p for n, p in self.processes.items() if n not in last}
+            later = {n: p for n, p in self.processes.items() if n in last}
+            return terminate(first, grace_s) + (terminate(later, last_grace_s) if later else [])
         finally:
             if all(proc.poll() is not None for proc in self.processes.values()):
                 self._finalizer.detach()
