@@ -95,6 +95,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("measurement_noise_std", "double", 0.0, "std of the sensor noise; 0 = deterministic",
                   0.0, 100.0, nodes=_PLANT),
     ParameterSpec("seed", "integer", 0, "seed of the plant's noise", 0, 2**31 - 1, nodes=_PLANT),
+    ParameterSpec("command_timeout", "double", 0.1,
+                  "real time: no valid u for this long [s] and the plant applies u = 0 (motor off) until u "
+                  "returns (a watchdog, as ros2_control's command timeouts)", 0.0, 60.0, True, nodes=_PLANT),
     ParameterSpec("actuator_limit", "double", 20.0,
                   "|u| [A] the actuator can apply (motor current limit): u beyond it is saturated; above the "
                   "thesis runs' peak of 6.8 A", 0.0, 1e6, True, nodes=_PLANT),

@@ -118,12 +118,20 @@ class InputGate:
             return True
         if not self.conflict:
             self.conflict = True
-            names = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
-                              self._node.get_publishers_info_by_topic(self.subscription.topic_name))
+            names = self.publisher_names()
             self._refuse(f"{publishers} publishers ({names}): input refused, {self.hold}, until one is gone")
         else:
             self.refused += 1
         return False
+
+    def publisher_names(self) -> str:
+        """The publishers' node names as discovery knows them (it may not know all yet: rclpy
+        then fails to convert the half-known endpoint)."""
+        try:
+            infos = self._node.get_publishers_info_by_topic(self.subscription.topic_name)
+        except (TypeError, RuntimeError):
+            return "names not yet discovered"
+        return ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos) or "names not yet discovered"
 
     def _refuse(self, why: str) -> None:
         self.refused += 1

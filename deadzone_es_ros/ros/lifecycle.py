@@ -93,24 +93,28 @@ def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5) -> None:
     threading.Thread(target=watchdog, name="exit-with-parent", daemon=True).start()
 
 
-def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int]], timeout: float) -> None:
+def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int]], timeout: float,
+                       inputs: Iterable[tuple[Any, int]] = ()) -> None:
     """Spin (parameters and services answer) until each publisher has matched at least its
-    subscriber count; a line every 5 s says what is still missing.
+    subscriber count (and each subscription in ``inputs`` its publisher count); a line every
+    5 s says what is still missing.
 
     Raises ``TimeoutError`` naming the topics still short after ``timeout`` seconds (0: never), or
     ExternalShutdownException when SIGINT/SIGTERM shut the context down during the wait.
     """
-    publishers = list(publishers)
+    publishers, inputs = list(publishers), list(inputs)
     start = time.monotonic()
     next_note = start + 5.0
     while True:
         if not node.context.ok():
             raise ExternalShutdownException()
-        short = [(pub.topic_name, pub.get_subscription_count(), need) for pub, need in publishers
+        short = [(pub.topic_name, pub.get_subscription_count(), need, "subscribers") for pub, need in publishers
                  if pub.get_subscription_count() < need]
+        short += [(sub.topic_name, sub.get_publisher_count(), need, "publishers") for sub, need in inputs
+                  if sub.get_publisher_count() < need]
         if not short:
             return
-        detail = ", ".join(f"{topic} has {have}/{need} subscribers" for topic, have, need in short)
+        detail = ", ".join(f"{topic} has {have}/{need} {kind}" for topic, have, need, kind in short)
         now = time.monotonic()
         if timeout and now - start > timeout:
             raise TimeoutError(f"{node.get_name()}: no match within match_timeout {timeout:g} s: {detail}")

@@ -43,7 +43,9 @@ class ControllerNode(Node):
         self.k = 0                       # index of the next u to publish
         self.measured = 0                # measurements processed (lockstep: must be == k before u(k))
         self.deltas: deque[np.ndarray] = deque()   # lockstep: δ(k), δ(k+1), … not used yet
-        self.delta_latest = None         # real time / NaN fallback: last valid δ
+        # last valid δ; real time starts without compensation (δ = 0) until the seeker speaks, so the
+        # controller answers the plant's first measurement whoever else is up
+        self.delta_latest = np.zeros(1) if self.mode == "realtime" else None
         self.u_last = np.zeros(1)        # the u command fed to the filter's update
         self.pub_u = self.create_publisher(Float64, _U.relative, topic_qos(_U.name))
         # r¹(k) the controller added to u(k) (0 with excitation.kind: none), for identification.
@@ -116,7 +118,7 @@ class ControllerNode(Node):
         if self.mode == "lockstep":
             self.measured += 1
             self.try_publish()
-        elif self.ready and self.delta_latest is not None:
+        else:                    # real time: answer every measurement, whoever else is up
             self.publish_u(self.delta_latest)
 
 

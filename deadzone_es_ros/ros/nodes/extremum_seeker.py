@@ -83,7 +83,7 @@ class ExtremumSeekerNode(Node):
         if not self.gate_theta.admit(info):
             return
         self.seq_theta(info)
-        if not self.ready:
+        if not self.ready and self.mode == "lockstep":    # real time: answer whatever arrives
             return
         self._last_theta_s = time.monotonic()
         if self.guard_theta.accept(msg.data):

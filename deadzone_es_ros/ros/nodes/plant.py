@@ -1,10 +1,16 @@
 """``plant`` node: the WHEEL model behind the true dead-zone (core :class:`WheelPlant`).
 
-Lockstep: one step per /u message: y(k), θ(k), then /clock(t_{k+1}) (the plant owns sim
-time, t_k = k·round(Ts·1e9) ns). Real time: one step per Ts of wall time from the first u
-on (a timer; a late tick catches up), applying the latest u (a step without a new u counts
-as a late control). Stops after ``simulation.t_end`` and idles; exits with status 3 when
-|θ| exceeds ``tilt_limit``.
+Lockstep: one step per /u message (the next of the controller's publications): y(k), θ(k),
+then /clock(t_{k+1}) (the plant owns sim time, t_k = k·round(Ts·1e9) ns).
+
+Real time, as a robot driver: once its readers are discovered the plant steps on its own timer,
+whatever the others do, applying the latest valid u (a step without a new u counts as a late
+control). A watchdog applies u = 0 (motor off) while no valid u has arrived for
+``command_timeout`` and says so once; after a stall (the process paused, a tick late by more
+than a period) it does not replay the missed steps with a stale u: it skips to the current
+time and counts them (``missed_steps`` in its report). u is saturated at ``actuator_limit``.
+
+Stops after ``simulation.t_end`` and idles; exits with status 3 when |θ| exceeds ``tilt_limit``.
 """
 
 from __future__ import annotations
@@ -52,6 +58,11 @@ class PlantNode(Node):
         self.u_last = 0.0          # last valid u (applied when a u is rejected / missing)
         self.u_fresh = False       # a new u arrived since the last real-time tick
         self.late_controls = 0
+        self.missed_steps = 0
+        self.watchdog_trips = 0
+        self.command_timeout = config.parameters["command_timeout"]
+        self._last_u_s: float | None = None     # monotonic time of the last valid u (real time)
+        self._motor_off = False
         self.latencies_us: list[float] = []
         self._last_publish_ns = None
         self._timer = None
@@ -73,17 +84,20 @@ class PlantNode(Node):
         if self.pub_clock is not None:
             pubs.append((self.pub_clock, readers(_CLOCK, observers=self.observers)))
         wait_until_matched(self, executor, pubs, self.match_timeout)
+        if self.mode == "realtime":      # a controller exists (discovery only: no message awaited)
+            wait_until_matched(self, executor, [], self.match_timeout, inputs=[(self.u_gate.subscription, 1)])
         self.running = True
         self.get_logger().info(f"{self.mode} run of {self.steps} steps (Ts = {self.sample_time:g} s) started")
         if self.mode == "lockstep":
             self.publish_clock(0)
-        if self.u_fresh:           # u(0) arrived while the publishers were still matching
-            self.begin()
+        if self.mode == "realtime" or self.u_fresh:   # real time: the timer runs from now on;
+            self.begin()                              # lockstep: u(0) came while matching
 
     def report(self) -> dict:
         """What the plant measured: steps, late controls, rejected u, control latency."""
         return {"mode": self.mode, "ticks": self.k, "late_controls": self.late_controls,
-                "rejected_u": self.u_guard.rejected, "refused_u": self.u_gate.refused, "control_latency_us": percentiles(self.latencies_us)}
+                "rejected_u": self.u_guard.rejected, "refused_u": self.u_gate.refused,
+                "missed_steps": self.missed_steps, "watchdog_trips": self.watchdog_trips, "control_latency_us": percentiles(self.latencies_us)}
 
     def finish(self):
         if self.mode == "realtime":
@@ -105,16 +119,19 @@ class PlantNode(Node):
         if not self.u_gate.admit(info):
             if self.mode == "realtime":
                 self.u_last = 0.0          # two controllers: neither is obeyed, the motor is off
+                self._last_u_s = None
             return
         self.u_seq(info)
         value = msg.data
         if self.u_guard.accept(value):
             self.u_last = value
-            if self._last_publish_ns is not None and self.mode == "realtime" and not self.u_fresh:
-                self.latencies_us.append((time.monotonic_ns() - self._last_publish_ns) / 1e3)
+            if self.mode == "realtime":
+                self._last_u_s = time.monotonic()
+                if self._last_publish_ns is not None and not self.u_fresh:
+                    self.latencies_us.append((time.monotonic_ns() - self._last_publish_ns) / 1e3)
             self.u_fresh = True
-        if self.running:
-            self.begin()
+        if self.running and self.mode == "lockstep":
+            self.step(self.u_last)
 
     def begin(self):
         """Step on the u just received (lockstep), or start the wall-clock loop (real time)."""
@@ -125,17 +142,39 @@ class PlantNode(Node):
             self.on_tick()
 
     def on_tick(self):
-        """Step every sample that is due on the wall clock (t_k = t_0 + k Ts): a tick delayed by
-        CPU load catches up, so the sample rate stays 1/Ts on average."""
+        """One step per tick of the wall clock (t_k = t_0 + k Ts). A tick late by more than a
+        period skips the samples it missed (counted, the schedule moves on) instead of replaying
+        them with a stale u; the watchdog turns the motor off while u is missing."""
+        if not self.running:
+            return
         now = time.monotonic()
         if self._t0 is None:
             self._t0 = now
-        due = int((now - self._t0) / self.sample_time) + 1
-        while self.running and self.k < due:
-            if self.k > 0 and not self.u_fresh:
-                self.late_controls += 1
-            self.u_fresh = False
-            self.step(self.u_last)
+        missed = int((now - self._t0) / self.sample_time) - self.k
+        if missed > 0:
+            self.missed_steps += missed
+            self._t0 += missed * self.sample_time
+            if missed >= 10:
+                self.get_logger().warning(f"stalled for {missed} periods: skipped to now (never replayed "
+                                          f"with a stale u); {self.missed_steps} steps missed in all")
+        self.step(self.watchdog(now))
+
+    def watchdog(self, now: float) -> float:
+        """The u to apply now: the latest valid one, or 0 (motor off) after ``command_timeout``."""
+        if self.k > 0 and not self.u_fresh:
+            self.late_controls += 1
+        self.u_fresh = False
+        timed_out = self._last_u_s is None or now - self._last_u_s > self.command_timeout
+        if timed_out and not self._motor_off:
+            self._motor_off = True
+            if self._last_u_s is not None:
+                self.watchdog_trips += 1
+                self.get_logger().error(f"no valid u for {now - self._last_u_s:.3f} s (> command_timeout "
+                                        f"{self.command_timeout:g} s): motor off (u = 0) until u returns")
+        elif not timed_out and self._motor_off:
+            self._motor_off = False
+            self.get_logger().info("u is back: applying it")
+        return 0.0 if timed_out else self.u_last
 
     def step(self, u: float):
         """One plant step k with u(k): publish /measurement(k), /theta(k) (then /clock(t_{k+1}))."""
