@@ -126,6 +126,13 @@ class ExtremumSeeker:
         or a stray publisher can send 1e308, whose square would make J infinite)."""
         return bool(abs(theta) <= self.config.theta_limit)         # False for NaN too
 
+    def resume(self, delta_hat: float) -> None:
+        """Continue from an estimate kept by an earlier run (clamped to the anti-windup bounds);
+        :meth:`reset` still returns to δ̂(0)."""
+        self.delta_hat = np.clip(np.full(self.batch, float(delta_hat)), self.config.delta_hat_min,
+                                 self.config.delta_hat_max)
+        self.delta = self._applied(self.k)
+
     def theta_silent(self, silent_s: float) -> bool:
         """θ has been silent for ``silent_s`` seconds: past ``stale_periods`` samples, freeze
         adaptation until N fresh samples have refilled the cost window. True when this call

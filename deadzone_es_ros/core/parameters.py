@@ -224,6 +224,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=("continuous", "restart"), nodes=_ES),
     ParameterSpec("extremum_seeker.stale_periods", "integer", 20,
                   "theta silent for this many periods freezes adaptation (real time)", 1, 10**6, nodes=_ES),
+    ParameterSpec("extremum_seeker.state_file", "string", "",
+                  "file the seeker keeps its estimate in (written every second and at exit, atomically): "
+                  "a restarted seeker resumes from it instead of delta_hat(0); ~/reset is the way back; "
+                  "empty = off (runs stay reproducible)", nodes=_ES),
     ParameterSpec("extremum_seeker.theta_limit", "double", 10.0,
                   "|theta| beyond this is not physically plausible: the sample is rejected like a non-finite "
                   "one (J, xi and delta_hat stay finite)", 0.0, 1e6, True, nodes=_ES),

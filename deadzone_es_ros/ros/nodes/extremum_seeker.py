@@ -10,6 +10,7 @@ Services ``~/enable`` (SetBool) and ``~/reset`` (Trigger).
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -20,6 +21,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from ...core.loop import build_seeker
+from ...io.state_file import StateFileError, read_delta_hat, write_delta_hat
 from ...core.topology import BY_NAME, published_by, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import main_for, wait_until_matched
@@ -41,6 +43,14 @@ class ExtremumSeekerNode(Node):
         self.seeker = build_seeker(config)
         self.ready = False
         self.started = False           # δ(0) published
+        self.state_file = config.parameters["extremum_seeker.state_file"]
+        self._state_error = False
+        if self.state_file:
+            kept = read_delta_hat(self.state_file)        # a damaged file: one line, exit 2
+            if kept is not None:
+                self.seeker.resume(kept)
+                self.get_logger().info(f"resumed delta_hat = {float(self.seeker.delta_hat[0]):.6g} from "
+                                       f"'{self.state_file}' (~/reset returns to delta_hat(0))")
         self._last_theta_s = None
         self.last_cost = 0.0
         self.last_gradient = 0.0
@@ -62,12 +72,26 @@ class ExtremumSeekerNode(Node):
         self.ready = True
         self.started = True
         self.outputs["delta"].publish(Float64(data=float(self.seeker.delta[0])))     # δ(0)
+        if self.state_file:
+            self.save_state()
+            self.create_timer(1.0, self.save_state, clock=RclClock(clock_type=ClockType.STEADY_TIME))
         if self.mode == "realtime":
             steady = RclClock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(self.config.seeker.stale_after_s / 2, 0.5), self.check_stale, clock=steady)
 
     def finish(self):
-        pass
+        if self.state_file:
+            self.save_state()
+
+    def save_state(self):
+        """Keep δ̂ in the state file; a failure is said once and the loop goes on."""
+        try:
+            write_delta_hat(self.state_file, float(self.seeker.delta_hat[0]))
+            self._state_error = False
+        except StateFileError as exc:
+            if not self._state_error:
+                self._state_error = True
+                print(f"extremum_seeker: error: {exc}; the estimate is not kept", file=sys.stderr, flush=True)
 
     def check_stale(self):
         if self._last_theta_s is None:
@@ -111,6 +135,8 @@ class ExtremumSeekerNode(Node):
 
     def on_reset(self, request, response):
         self.seeker.reset()
+        if self.state_file:
+            self.save_state()
         response.success = True
         response.message = f"reset: delta_hat = {float(self.seeker.delta_hat[0]):.6g}"
         self.get_logger().info(response.message)
