@@ -15,12 +15,14 @@ Order of one step k::
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .config import ExperimentConfig
+from .errors import ConfigError
 from .extremum_seeker import ExtremumSeeker
 from .lqg import LqgController
 from .loop import build_controller, build_plant, build_seeker
@@ -57,10 +59,25 @@ def build_loop(config: ExperimentConfig, batch: int = 1, gain=None, amplitude=No
             build_seeker(config, batch, gain, amplitude, delta_hat_initial))
 
 
+def check_memory(steps: int, batch: int, outputs: int) -> None:
+    """Refuse, with one line, a run whose recorded series would not fit in half of this
+    machine's memory (``--t-end 1e7`` would ask for tens of GB)."""
+    need = steps * batch * (len(SIGNALS) + outputs) * 8
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return
+    if need > total / 2:
+        raise ConfigError(f"parameter 'simulation.t_end': {steps} steps x {batch} runs need "
+                          f"{need / 2**30:.1f} GiB for their series, more than half of this machine's "
+                          f"{total / 2**30:.0f} GiB; shorten the run")
+
+
 def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeker, steps: int,
              tilt_limit: float = np.inf):
     """Step the loop ``steps`` times; returns (signals, steps_done, stopped_reason)."""
     batch = seeker.batch
+    check_memory(steps, batch, plant.model.C.shape[0])
     out = {name: np.zeros((batch, steps)) for name in SIGNALS}
     out[OUTPUTS] = y_o = np.zeros((batch, steps, plant.model.C.shape[0]))
     theta_o, u_o, ua_o, r_o = out["theta"], out["u"], out["u_applied"], out["excitation"]

@@ -41,6 +41,7 @@ class RecordedRun:
     run_metadata: dict | None
     wall_time_s: float | None
     truncation: Truncation | None
+    warning: str | None = None       # what the reader worked around (e.g. a damaged metadata.yaml)
 
     @property
     def time(self):
@@ -76,6 +77,8 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
     reader = BagReader(path)
     series = read_float_series(reader, RUN_SIGNAL_TOPICS.values())
     truncation = reader.truncation
+    if truncation is not None and not any(series.values()):
+        raise BagError(f"'{reader.path}' is not a readable MCAP file: {truncation.reason}")
     run = reader.run_metadata()
     if run is None:
         raise BagError(f"bag '{reader.path}' has no '{RUN_METADATA_NAME}' metadata record "
@@ -98,7 +101,7 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
         signals[name] = values
     return RecordedRun(reader.path, config, signals, steps, config.sample_time, config.seeker.cost_window,
                        config.seeker.start_step, config.plant.true_dead_zone, config.plant.model,
-                       run.get("mode"), run, recorded_wall_time_s(reader), truncation)
+                       run.get("mode"), run, recorded_wall_time_s(reader), truncation, reader.warning)
 
 
 __all__ = ["RecordedRun", "load_recorded_run", "recorded_wall_time_s", "RUN_SIGNAL_TOPICS"]

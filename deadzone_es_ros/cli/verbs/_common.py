@@ -49,11 +49,33 @@ def raw_parameters(args: argparse.Namespace) -> dict:
     return params
 
 
+def check_output(path: str | None, what: str, directory: bool = False) -> None:
+    """Before a run: fail with one line unless ``path`` (a file, or a ``directory``) can be
+    created and written, so that no result is lost after the run."""
+    if not path:
+        return
+    from ..errors import CliError
+
+    target = os.path.abspath(path) if directory else os.path.dirname(os.path.abspath(path))
+    if not directory and os.path.isdir(path):
+        raise CliError(f"{what} '{path}' is a directory; give a file name")
+    try:
+        os.makedirs(target, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"{what} '{path}': cannot create directory '{target}': {exc.strerror or exc}") from None
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise CliError(f"{what} '{path}': directory '{target}' is not writable")
+
+
 def write_json(path: str | None, payload: dict) -> None:
     if not path:
         return
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    with open(path, "w", encoding="utf-8") as handle:
-        json.dump(payload, handle, indent=2, sort_keys=True)
-        handle.write("\n")
+    from ..errors import CliError
+
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, "w", encoding="utf-8") as handle:
+            json.dump(payload, handle, indent=2, sort_keys=True)
+            handle.write("\n")
+    except OSError as exc:
+        raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None

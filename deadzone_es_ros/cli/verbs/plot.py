@@ -27,6 +27,8 @@ def main(args) -> int:
         run = load_recorded_run(args.bag)
     except BagError as exc:
         raise CliError(str(exc)) from None
+    if run.warning:
+        print(f"deadzone-es plot: warning: {run.warning}", file=sys.stderr)
     out = args.out or os.path.normpath(str(run.bag)).removesuffix(".mcap") + ".png"
     directory = os.path.dirname(os.path.abspath(out))
     os.makedirs(directory, exist_ok=True)

@@ -13,6 +13,8 @@ bag: one line says so, the readable prefix is played, exit status 1.
 
 from __future__ import annotations
 
+import math
+
 HELP = "republish a recorded bag with its original timing"
 
 import sys
@@ -129,8 +131,8 @@ def _sleep_until(target: float, context) -> bool:
 
 
 def main(args) -> int:
-    if args.rate <= 0:
-        raise CliError(f"--rate must be > 0, got {args.rate:g}")
+    if not (args.rate > 0 and math.isfinite(args.rate)):         # NaN fails both
+        raise CliError(f"--rate must be a finite number > 0, got {args.rate:g}")
     if args.start_offset < 0:
         raise CliError(f"--start-offset must be >= 0, got {args.start_offset:g}")
     try:
@@ -138,6 +140,11 @@ def main(args) -> int:
         info = reader.topics()
     except BagError as exc:
         raise CliError(str(exc)) from None
+    if reader.warning:
+        print(f"deadzone-es replay: warning: {reader.warning}", file=sys.stderr)
+    if not info:
+        raise CliError(f"'{args.bag}' holds no readable topic"
+                       + (f": {reader.truncation.reason}" if reader.truncation else ""))
     topics = select_topics(args, [t for t in info if info[t].count > 0 or t == "/clock"])
     played = [t for t in topics if not (args.clock and t == CLOCK)]
     messages = load_messages(reader, played, args.start_offset)

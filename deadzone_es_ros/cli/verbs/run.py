@@ -24,7 +24,7 @@ import time
 
 from ..errors import CliError
 from ...core.config import build_config
-from ._common import add_experiment_arguments, overrides_from_args, raw_parameters, write_json
+from ._common import add_experiment_arguments, check_output, overrides_from_args, raw_parameters, write_json
 
 
 def add_arguments(parser) -> None:
@@ -188,6 +188,20 @@ def topic_rates(observed, mode: str) -> dict:
     return out
 
 
+def _remove_empty_bag(path: str | None) -> None:
+    """Remove a bag directory the recorder created but wrote no message into."""
+    from ...io.bag import BagError, BagReader
+
+    if not path or not os.path.isdir(path):
+        return
+    try:
+        empty = not any(info.count for info in BagReader(path).topics().values())
+    except BagError:
+        empty = True
+    if empty:
+        shutil.rmtree(path, ignore_errors=True)
+
+
 def main(args) -> int:
     from ...ros.orchestration.processes import Terminated
 
@@ -204,6 +218,12 @@ def _main(args, interrupts: _Interrupts) -> int:
 
     params = raw_parameters(args)
     config = build_config(params)                    # one clear line before any process starts
+    check_output(args.json, "--json")                # and no result lost to a bad path after it
+    check_output(args.out, "--out", directory=True)
+    if args.record:
+        if os.path.exists(args.record) and (not os.path.isdir(args.record) or os.listdir(args.record)):
+            raise CliError(f"--record '{args.record}' already exists; choose another bag path")
+        check_output(args.record, "--record")
     overrides = overrides_from_args(args)
     metadata = {"config_files": args.config, "overrides": overrides}
     print(f"deadzone-es run: {args.mode} graph, {config.plant.model} model, t_end = {config.t_end:g} s", file=sys.stderr)
@@ -213,6 +233,7 @@ def _main(args, interrupts: _Interrupts) -> int:
                       match_timeout=args.match_timeout, run_metadata=metadata)
         graph.start()
     except GraphError as exc:
+        _remove_empty_bag(args.record)               # a failed start leaves nothing behind
         raise CliError(str(exc)) from None
     print(f"deadzone-es run: graph matched, running (node logs and pids.json in {graph.log_dir})",
           file=sys.stderr, flush=True)

@@ -12,7 +12,8 @@ import numpy as np
 
 from ...core.summary import run_summary
 from ...core.topology import RUN_SERIES
-from ._common import add_experiment_arguments, experiment_from_args, write_json
+from ..errors import CliError
+from ._common import add_experiment_arguments, check_output, experiment_from_args, write_json
 
 
 def add_arguments(parser) -> None:
@@ -37,27 +38,37 @@ def write_identification_data(path: str, result) -> None:
 
 
 def main(args) -> int:
-    from ...io.plotting import plot_run        # imported here: `deadzone-es --help` stays fast
-    from ...core.simulation import simulate
+    from ...core.simulation import simulate     # imported here: `deadzone-es --help` stays fast
 
     config = experiment_from_args(args)
+    check_output(args.json, "--json")
+    check_output(args.out, "--out", directory=True)
     result = simulate(config)
     summary = run_summary(result.signals, config, result.wall_time_s, result.stopped_reason)
     if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        write_series(os.path.join(args.out, "series.csv"), result)
-        write_identification_data(os.path.join(args.out, "identification.csv"), result)
-        start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
-        png = plot_run(result.time, result["delta_hat"], result["theta"], result["cost"], result["gradient"],
-                       os.path.join(args.out, "run.png"),
-                       title=f"{config.plant.model} model, true δ = {config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
-                       true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
-        summary["png"] = png
+        summary["png"] = os.path.join(args.out, "run.png")
         summary["series"] = os.path.join(args.out, "series.csv")
-        write_json(os.path.join(args.out, "summary.json"), summary)
+    print(json.dumps(summary, indent=2, sort_keys=True), flush=True)     # the result first: then files
+    if args.out:
+        try:
+            _write_outputs(args.out, config, result, summary)
+        except OSError as exc:
+            raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
     write_json(args.json, summary)
-    print(json.dumps(summary, indent=2, sort_keys=True))
     if result.stopped_reason:
         print(f"stopped: {result.stopped_reason}")
         return 1
     return 0
+
+
+def _write_outputs(out: str, config, result, summary) -> None:
+    from ...io.plotting import plot_run
+
+    write_series(os.path.join(out, "series.csv"), result)
+    write_identification_data(os.path.join(out, "identification.csv"), result)
+    start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
+    plot_run(result.time, result["delta_hat"], result["theta"], result["cost"], result["gradient"],
+             os.path.join(out, "run.png"),
+             title=f"{config.plant.model} model, true δ = {config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
+             true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
+    write_json(os.path.join(out, "summary.json"), summary)

@@ -30,6 +30,8 @@ def main(args) -> int:
         run = load_recorded_run(args.bag)
     except BagError as exc:
         raise CliError(str(exc)) from None
+    if run.warning:
+        print(f"deadzone-es summarize: warning: {run.warning}", file=sys.stderr)
     summary = run_summary(run.signals, run.config, run.wall_time_s,
                           str(run.truncation) if run.truncation else None)
     write_json(args.json, summary)

@@ -71,6 +71,7 @@ class BagReader:
         if not self.path.exists():
             raise BagError(f"bag '{self.path}' does not exist")
         self.metadata: dict | None = None
+        self.warning: str | None = None      # something the reader worked around (said once by the verbs)
         if self.path.is_dir():
             self.mcap_path = self._find_mcap()
         else:
@@ -91,7 +92,14 @@ class BagReader:
                 self.metadata = document["rosbag2_bagfile_information"]
                 files = self.metadata["relative_file_paths"]
             except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
-                raise BagError(f"bag '{self.path}': metadata.yaml is unreadable ({exc})") from None
+                found = sorted(self.path.glob("*.mcap"))
+                reason = " ".join(str(exc).split())
+                if len(found) != 1:
+                    raise BagError(f"bag '{self.path}': metadata.yaml is unreadable ({reason})") from None
+                # the .mcap holds everything metadata.yaml repeats: read it alone
+                self.metadata = None
+                self.warning = f"metadata.yaml is unreadable ({reason}); read '{found[0].name}' alone"
+                return found[0]
             if self.metadata.get("storage_identifier") != "mcap":
                 raise BagError(f"bag '{self.path}': storage '{self.metadata.get('storage_identifier')}' "
                                "is not mcap")
