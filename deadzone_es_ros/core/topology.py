@@ -98,6 +98,22 @@ RUN_SERIES = tuple(t.series for t in TOPICS if t.series and t.run_series)
 PLANT_OUTPUT_TOPICS = tuple(t.name for t in TOPICS if t.plant_output)
 
 
+def normalize_namespace(namespace: str) -> str:
+    """``robot1``, ``/robot1/`` -> ``/robot1``; empty or ``/`` -> ``/`` (the root namespace)."""
+    parts = [p for p in (namespace or "").split("/") if p]
+    return "/" + "/".join(parts)
+
+
+def resolve(name: str, namespace: str = "/") -> str:
+    """The full name of a table topic in ``namespace``: ``/robot1/theta``; ``/clock`` stays global."""
+    topic = BY_NAME.get(name)
+    relative = topic.relative if topic is not None else name.lstrip("/")
+    if relative.startswith("/"):
+        return relative
+    ns = normalize_namespace(namespace)
+    return f"{ns.rstrip('/')}/{relative}"
+
+
 def topics_for(mode: str) -> tuple[Topic, ...]:
     """The topics a graph in ``mode`` carries."""
     return tuple(t for t in TOPICS if mode == "lockstep" or not t.lockstep_only)
@@ -124,6 +140,6 @@ def iter_edges(mode: str, nodes: tuple[str, ...] = NODES) -> Iterator[tuple[Topi
                tuple(s for s in topic.subscribers if s in nodes))
 
 
-__all__ = ["MODES", "NODES", "QosSpec", "DATA_QOS", "CLOCK_QOS", "Topic", "TOPICS", "BY_NAME",
+__all__ = ["normalize_namespace", "resolve", "MODES", "NODES", "QosSpec", "DATA_QOS", "CLOCK_QOS", "Topic", "TOPICS", "BY_NAME",
            "SERIES_TOPICS", "RUN_SERIES", "PLANT_OUTPUT_TOPICS", "topics_for", "published_by",
            "subscribed_by", "readers", "iter_edges"]

@@ -74,12 +74,16 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
 
     from ..core.config import ConfigError, build_config
 
+    from ..core.topology import resolve
+
     reader = BagReader(path)
-    series = read_float_series(reader, RUN_SIGNAL_TOPICS.values())
-    truncation = reader.truncation
-    if truncation is not None and not any(series.values()):
-        raise BagError(f"'{reader.path}' is not a readable MCAP file: {truncation.reason}")
     run = reader.run_metadata()
+    if reader.truncation is not None and not reader.topics():
+        raise BagError(f"'{reader.path}' is not a readable MCAP file: {reader.truncation.reason}")
+    namespace = (run or {}).get("namespace") or "/"       # a graph recorded in /robot1: /robot1/theta
+    names = {name: resolve(topic, namespace) for name, topic in RUN_SIGNAL_TOPICS.items()}
+    series = read_float_series(reader, names.values())
+    truncation = reader.truncation
     if run is None:
         raise BagError(f"bag '{reader.path}' has no '{RUN_METADATA_NAME}' metadata record "
                        "(record it with 'deadzone-es run --record' or the recorder's run_metadata parameter)")
@@ -88,13 +92,13 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
         config = build_config(params)
     except ConfigError as exc:
         raise BagError(f"bag '{reader.path}': the run metadata's parameters are invalid: {exc}") from None
-    theta_topic = RUN_SIGNAL_TOPICS["theta"]
+    theta_topic = names["theta"]
     if not series[theta_topic]:
         raise BagError(f"bag '{reader.path}' has no {theta_topic} samples"
                        + (f" ({truncation})" if truncation else ""))
-    steps = min(len(series[RUN_SIGNAL_TOPICS[name]]) for name in REQUIRED_SERIES)
+    steps = min(len(series[names[name]]) for name in REQUIRED_SERIES)
     signals = {}
-    for name, topic in RUN_SIGNAL_TOPICS.items():
+    for name, topic in names.items():
         values = np.asarray(series[topic][:steps], dtype=float)
         if len(values) < steps:          # /u or /delta not recorded: pad so shapes agree
             values = np.concatenate([values, np.full(steps - len(values), np.nan)])

@@ -36,6 +36,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", metavar="DIR", help="write run.png and summary.json into DIR")
     parser.add_argument("--log-dir", metavar="DIR",
                         help="node logs and pids.json (the node PIDs) here (default: a temporary directory)")
+    parser.add_argument("--namespace", default="/", metavar="NS",
+                        help="run the graph in this ROS namespace (/robot1: /robot1/theta …; /clock stays global)")
     parser.add_argument("--match-timeout", type=float, default=60.0, metavar="S",
                         help="how long the nodes may take to start and find each other (default: 60 s)")
 
@@ -178,13 +180,16 @@ class _Interrupts:
             signal.signal(signum, previous)
 
 
-def topic_rates(observed, mode: str) -> dict:
-    """{topic: {count, rate_hz}} as received: rate in simulated time (the observer's /clock at
-    each receipt) in lockstep, in wall time in real time."""
+def topic_rates(observed, mode: str, namespace: str = "/") -> dict:
+    """{full topic name: {count, rate_hz}} as received: rate in simulated time (the observer's
+    /clock at each receipt) in lockstep, in wall time in real time."""
+    from ...core.topology import resolve
+
     out = {}
     for topic, count in sorted(observed.counts.items()):
         rate = observed.rate_hz(topic, sim_time=(mode == "lockstep"))
-        out[topic] = {"count": int(count), "rate_hz": None if rate is None else round(float(rate), 3)}
+        out[resolve(topic, namespace)] = {"count": int(count),
+                                          "rate_hz": None if rate is None else round(float(rate), 3)}
     return out
 
 
@@ -230,7 +235,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     started = time.monotonic()
     try:
         graph = Graph(args.config, overrides, mode=args.mode, record_bag=args.record, log_dir=args.log_dir,
-                      match_timeout=args.match_timeout, run_metadata=metadata)
+                      match_timeout=args.match_timeout, run_metadata=metadata, namespace=args.namespace)
         graph.start()
     except GraphError as exc:
         _remove_empty_bag(args.record)               # a failed start leaves nothing behind
@@ -263,7 +268,7 @@ def _main(args, interrupts: _Interrupts) -> int:
         stopped = reason
     failed = {n: c for n, c in result.exit_codes.items() if c not in (0, None) and not (n == "plant" and c == 3)}
     summary = run_summary(seen.values, config, seen.wall_time_s("/theta"), stopped, mode=args.mode,
-                          topics=topic_rates(seen, args.mode), exit_codes=result.exit_codes,
+                          topics=topic_rates(seen, args.mode, graph.namespace), exit_codes=result.exit_codes,
                           log_dir=graph.log_dir, total_wall_time_s=round(wall, 3))
     if args.record:
         summary["bag"] = args.record

@@ -186,10 +186,12 @@ class Recorder(Node):
         self.received = 0
         self._sim_now_ns: int | None = None
         self._recording_subscriptions = []
-        for topic in topics:
+        for topic in topics:     # namespace-relative (``-r __ns:=/robot1`` records /robot1/theta …)
             self._recording_subscriptions.append(self.create_subscription(
-                classes[topic], topic, self._callback_for(topic), topic_qos(topic, depth=READER_DEPTH),
-                raw=True))
+                classes[topic], BY_NAME[topic].relative, self._callback_for(topic),
+                topic_qos(topic, depth=READER_DEPTH), raw=True))
+        #: table name -> the full name recorded in the bag
+        self.full_names = {topic: sub.topic_name for topic, sub in zip(topics, self._recording_subscriptions)}
         self._flush_timer = self.create_timer(flush_period / 2, self.bag.flush,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(topics)} topics to '{self.bag.path}'"
@@ -203,7 +205,8 @@ class Recorder(Node):
     def _register(self, topic: str, query_graph: bool = True) -> None:
         """Create the bag topic with the QoS and type hash its publishers offer (as rosbag2 does)."""
         type_name = BY_NAME[topic].type
-        offers = self.get_publishers_info_by_topic(topic) if query_graph else []
+        full = self.full_names[topic]
+        offers = self.get_publishers_info_by_topic(full) if query_graph else []
         profiles = [offered_qos_dict(info.qos_profile) for info in offers]
         hashes = {str(info.topic_type_hash) for info in offers}
         digest = hashes.pop() if len(hashes) == 1 else type_description_hash(type_name)
@@ -211,11 +214,11 @@ class Recorder(Node):
             digest = type_description_hash(type_name)
         if not profiles:
             profiles = topic_profiles(topic)     # what the graph's publishers offer (topology table)
-        self.bag.add_topic(topic, type_name, profiles, digest, definition=self._definitions[topic])
+        self.bag.add_topic(full, type_name, profiles, digest, definition=self._definitions[topic])
 
     def on_message(self, topic: str, data: bytes, info: dict | None) -> None:
         wall_ns = time.time_ns()
-        if not self.bag.has_topic(topic):
+        if not self.bag.has_topic(self.full_names[topic]):
             self._register(topic)
         sequence = sequence_number(info)
         if self.use_sim_time:
@@ -226,7 +229,7 @@ class Recorder(Node):
         else:
             log_time = (info or {}).get("received_timestamp") or wall_ns
             publish_time = (info or {}).get("source_timestamp") or log_time
-        self.bag.write(topic, data, log_time, publish_time, sequence or 0)
+        self.bag.write(self.full_names[topic], data, log_time, publish_time, sequence or 0)
         self.received += 1
         self.stats[topic].on_message(wall_ns, sequence)
 
@@ -235,7 +238,7 @@ class Recorder(Node):
         if self.bag.closed:
             return
         for topic in self.stats:
-            if not self.bag.has_topic(topic):
+            if not self.bag.has_topic(self.full_names[topic]):
                 self._register(topic, query_graph=False)   # the context may already be shut down
         firsts = [s.first_wall_ns for s in self.stats.values() if s.first_wall_ns is not None]
         lasts = [s.last_wall_ns for s in self.stats.values() if s.last_wall_ns is not None]

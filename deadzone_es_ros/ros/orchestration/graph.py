@@ -33,7 +33,7 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from ...core.config import build_config
-from ...core.topology import MODES, NODES, iter_edges, topics_for
+from ...core.topology import MODES, NODES, iter_edges, normalize_namespace, topics_for
 from ...io.parameter_files import load_parameter_files, yaml_value
 from ..environment import PARENT_PID_ENV, REPORT_DIR_ENV
 from .observer import Observation, Observer
@@ -90,12 +90,13 @@ class Graph:
                  mode: str = "lockstep", domain_id: int | None = None, observers: int | None = None,
                  record_bag: str | None = None, log_dir: str | None = None, nodes: Iterable[str] = NODES,
                  match_timeout: float = 20.0, env: Mapping[str, str] | None = None,
-                 run_metadata: Mapping[str, Any] | None = None):
+                 run_metadata: Mapping[str, Any] | None = None, namespace: str = "/"):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
         self.param_files = [os.path.abspath(p) for p in param_files]
         self.overrides = dict(overrides or {})
         self.mode = mode
+        self.namespace = normalize_namespace(namespace)
         self.domain_id = default_domain_id() if domain_id is None else int(domain_id)
         self.record_bag = record_bag
         self.observers = (1 + (1 if record_bag else 0)) if observers is None else int(observers)
@@ -132,7 +133,7 @@ class Graph:
         return env
 
     def command(self, node: str) -> list[str]:
-        cmd = [find_executable(node), "--ros-args"]
+        cmd = [find_executable(node), "--ros-args"] + self.namespace_arguments()
         for path in self.param_files:
             cmd += ["--params-file", path]
         sim = self.mode == "lockstep"
@@ -143,10 +144,15 @@ class Graph:
             cmd += ["-p", f"{name}:={yaml_value(value)}"]
         return cmd
 
+    def namespace_arguments(self) -> list[str]:
+        """``-r __ns:=NS`` for a graph outside the root namespace."""
+        return [] if self.namespace == "/" else ["-r", f"__ns:={self.namespace}"]
+
     def recorder_command(self) -> list[str]:
         meta = {"mode": self.mode, "param_files": self.param_files, "overrides": self.overrides,
-                **self.run_metadata}
-        return [find_executable("recorder"), "--ros-args", "-p", f"bag_path:={self.record_bag}",
+                "namespace": self.namespace, **self.run_metadata}
+        return [find_executable("recorder"), "--ros-args", *self.namespace_arguments(),
+                "-p", f"bag_path:={self.record_bag}",
                 "-p", f"use_sim_time:={'true' if self.mode == 'lockstep' else 'false'}",
                 "-p", f"run_metadata:={json.dumps(json.dumps(meta, default=str))}"]
 
@@ -164,7 +170,7 @@ class Graph:
 
     def start(self) -> None:
         """Start the observer and the node processes, then wait until the graph is matched."""
-        self.observer = Observer(self.domain_id, self.mode)
+        self.observer = Observer(self.domain_id, self.mode, namespace=self.namespace)
         try:
             if self.record_bag:
                 self._spawn("recorder", self.recorder_command())

@@ -13,7 +13,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ...core.summary import span_rate
-from ...core.topology import topics_for
+from ...core.topology import resolve, topics_for
 from ...io.cdr import cdr_float64, clock_stamp_ns
 from ..guards import SequenceTracker
 
@@ -65,7 +65,7 @@ class Observer:
     the graph it measures, so it must cost as little per message as possible.
     """
 
-    def __init__(self, domain_id: int, mode: str, qos_depth: int = 100000):
+    def __init__(self, domain_id: int, mode: str, qos_depth: int = 100000, namespace: str = "/"):
         # This process joins DDS too: loopback discovery before rclpy is first imported.
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         import rclpy
@@ -80,6 +80,9 @@ class Observer:
         self.node = rclpy.create_node("graph_observer", context=self.context,
                                       start_parameter_services=False)
         topics = topics_for(mode)
+        self.namespace = namespace
+        #: table name -> the name it has in this graph's namespace (the observer's keys stay table names)
+        self.resolved = {topic.name: resolve(topic.name, namespace) for topic in topics}
         self.lock = threading.Lock()
         self.counts = {topic.name: 0 for topic in topics}
         self.times: dict[str, list[float]] = {topic.name: [] for topic in topics}
@@ -98,7 +101,8 @@ class Observer:
                 callback = self._callback(topic.name, self.stamps, clock_stamp_ns)
             # Deep reader history: a busy test process never drops a sample of a fast lockstep run.
             self.subscriptions[topic.name] = self.node.create_subscription(
-                message_class(topic.type), topic.name, callback, topic_qos(topic.name, depth=qos_depth), raw=True)
+                message_class(topic.type), self.resolved[topic.name], callback, topic_qos(topic.name, depth=qos_depth),
+                raw=True)
         self.executor = LeanExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-observer", daemon=True)
@@ -165,9 +169,13 @@ class Observer:
     def missing_matches(self, expected: Mapping[str, tuple[str, tuple[str, ...]]]) -> list[str]:
         """Graph edges not yet discovered (publisher or subscriber node missing, observer unmatched)."""
         missing = []
+        ns = self.namespace
         for topic, (publisher, subscribers) in expected.items():
-            pubs = {info.node_name for info in self.node.get_publishers_info_by_topic(topic)}
-            subs = {info.node_name for info in self.node.get_subscriptions_info_by_topic(topic)}
+            full = self.resolved.get(topic, topic)
+            pubs = {info.node_name for info in self.node.get_publishers_info_by_topic(full)
+                    if info.node_namespace == ns}
+            subs = {info.node_name for info in self.node.get_subscriptions_info_by_topic(full)
+                    if info.node_namespace == ns}
             if publisher and publisher not in pubs:
                 missing.append(f"{topic}: publisher {publisher}")
             for sub in subscribers:
