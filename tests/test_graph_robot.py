@@ -41,3 +41,49 @@ def test_the_plant_turns_its_motor_off_when_the_controller_is_gone(graph):
     result = g.stop()
     assert result.reports["plant"]["watchdog_trips"] == 1
     assert result.exit_codes["plant"] in (0, 3)        # motor off: the simulated robot may fall (tilt stop)
+
+
+class _EarlyMonitor:
+    """Subscriptions on graph topics made before the graph starts (like ``deadzone-es monitor
+    echo /delta`` left running): its own context, nobody spins it."""
+
+    def __init__(self, domain_id, topics):
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from deadzone_es_ros.core.topology import BY_NAME
+        from deadzone_es_ros.ros.message_types import message_class
+        from deadzone_es_ros.ros.qos import topic_qos
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("early_monitor", context=self.context, start_parameter_services=False)
+        # two subscriptions per topic: enough to stand in, by count alone, for every graph reader
+        self.subscriptions = [self.node.create_subscription(message_class(BY_NAME[t].type), t, lambda m: None,
+                                                            topic_qos(t)) for t in topics for _ in range(2)]
+
+    def close(self):
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+def test_a_monitor_started_before_a_lockstep_graph_changes_nothing(graph):
+    from deadzone_es_ros.core.simulation import simulate
+    from deadzone_es_ros.io.parameter_files import load_config
+    from deadzone_es_ros.ros.orchestration.graph import default_domain_id
+    from tests.paths import PHYSICAL
+
+    import numpy as np
+
+    overrides = {"simulation.t_end": 5.0, "extremum_seeker.start_time": 1.0}
+    monitor = _EarlyMonitor(default_domain_id(), ["/delta", "/u", "/theta", "/measurement", "/clock"])
+    try:
+        g = graph(overrides, mode="lockstep")
+        reason = g.run(timeout=600, stall_s=60)
+        result = g.stop()
+    finally:
+        monitor.close()
+    assert reason == "done", (reason, g.log_tails())
+    reference = simulate(load_config([PHYSICAL], **overrides))
+    assert np.array_equal(result.observed.series("delta_hat")[:reference.steps], reference["delta_hat"])

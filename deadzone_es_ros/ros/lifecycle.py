@@ -94,10 +94,12 @@ def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5) -> None:
 
 
 def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int]], timeout: float,
-                       inputs: Iterable[tuple[Any, int]] = ()) -> None:
+                       inputs: Iterable[tuple[Any, int]] = (), peers: dict | None = None) -> None:
     """Spin (parameters and services answer) until each publisher has matched at least its
     subscriber count (and each subscription in ``inputs`` its publisher count); a line every
-    5 s says what is still missing.
+    5 s says what is still missing. ``peers`` ({publisher: node names}) also requires those
+    nodes, in this node's namespace, among the subscribers: a monitor started before the graph
+    then cannot stand in for a graph node (lockstep, where the first message must reach it).
 
     Raises ``TimeoutError`` naming the topics still short after ``timeout`` seconds (0: never), or
     ExternalShutdownException when SIGINT/SIGTERM shut the context down during the wait.
@@ -112,9 +114,14 @@ def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int
                  if pub.get_subscription_count() < need]
         short += [(sub.topic_name, sub.get_publisher_count(), need, "publishers") for sub, need in inputs
                   if sub.get_publisher_count() < need]
+        for pub, names in (peers or {}).items():
+            missing = set(names) - _subscriber_nodes(node, pub.topic_name)
+            if missing:
+                short.append((pub.topic_name, ", ".join(sorted(missing)), "", "as subscriber (not yet discovered)"))
         if not short:
             return
-        detail = ", ".join(f"{topic} has {have}/{need} {kind}" for topic, have, need, kind in short)
+        detail = ", ".join(f"{topic} has {have}/{need} {kind}" if need != "" else f"{topic}: {have} {kind}"
+                           for topic, have, need, kind in short)
         now = time.monotonic()
         if timeout and now - start > timeout:
             raise TimeoutError(f"{node.get_name()}: no match within match_timeout {timeout:g} s: {detail}")
@@ -122,6 +129,14 @@ def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int
             next_note = now + 5.0
             node.get_logger().info(f"waiting for peers ({now - start:.0f} s): {detail}")
         executor.spin_once(timeout_sec=0.02)
+
+
+def _subscriber_nodes(node: Node, topic: str) -> set[str]:
+    namespace = node.get_namespace()
+    try:
+        return {i.node_name for i in node.get_subscriptions_info_by_topic(topic) if i.node_namespace == namespace}
+    except (TypeError, RuntimeError):        # an endpoint discovery knows only half of yet
+        return set()
 
 
 def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") -> int:

@@ -67,7 +67,8 @@ class ControllerNode(Node):
         wait_until_matched(self, executor, [(self.pub_u, readers(_U, observers=params["observers"])),
                                             (self.pub_excitation,
                                              readers(_EXCITATION, observers=params["observers"]))],
-                           params["match_timeout"])
+                           params["match_timeout"],
+                           peers={self.pub_u: _U.subscribers} if self.mode == "lockstep" else None)
         self.ready = True
         self.try_publish()
 

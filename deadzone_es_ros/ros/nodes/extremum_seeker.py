@@ -67,8 +67,10 @@ class ExtremumSeekerNode(Node):
 
     def start(self, executor):
         params = self.config.parameters
+        peers = ({self.outputs[t.series]: t.subscribers for t in _OUTPUTS if t.subscribers}
+                 if self.mode == "lockstep" else None)
         wait_until_matched(self, executor, [(self.outputs[topic.series], readers(topic, observers=params["observers"]))
-                                            for topic in _OUTPUTS], params["match_timeout"])
+                                            for topic in _OUTPUTS], params["match_timeout"], peers=peers)
         self.ready = True
         self.started = True
         self.outputs["delta"].publish(Float64(data=float(self.seeker.delta[0])))     # δ(0)

@@ -83,7 +83,10 @@ class PlantNode(Node):
                 (self.pub_theta, readers(_THETA, observers=self.observers))]
         if self.pub_clock is not None:
             pubs.append((self.pub_clock, readers(_CLOCK, observers=self.observers)))
-        wait_until_matched(self, executor, pubs, self.match_timeout)
+        peers = ({pub: topic.subscribers for pub, topic in ((self.pub_measurement, _MEASUREMENT), (self.pub_theta, _THETA),
+                                                           (self.pub_clock, _CLOCK)) if pub is not None}
+                 if self.mode == "lockstep" else None)
+        wait_until_matched(self, executor, pubs, self.match_timeout, peers=peers)
         if self.mode == "realtime":      # a controller exists (discovery only: no message awaited)
             wait_until_matched(self, executor, [], self.match_timeout, inputs=[(self.u_gate.subscription, 1)])
         self.running = True
