@@ -87,3 +87,16 @@ def test_a_monitor_started_before_a_lockstep_graph_changes_nothing(graph):
     assert reason == "done", (reason, g.log_tails())
     reference = simulate(load_config([PHYSICAL], **overrides))
     assert np.array_equal(result.observed.series("delta_hat")[:reference.steps], reference["delta_hat"])
+
+
+@pytest.mark.parametrize("node", ["plant", "controller"])
+def test_a_crashed_node_restarted_rejoins_the_running_real_time_loop(graph, node):
+    g = graph({"simulation.t_end": 1000.0, "tilt_limit": 10.0, "physical.initial_state": [0.0, 0.0, 0.0, 0.0]},
+              mode="realtime")
+    wait_for(lambda: g.observer.count("/theta") >= 100, what="the loop running")
+    g.restart(node)
+    count = {t: g.observer.count(t) for t in ("/theta", "/u")}       # the new process must carry the loop on
+    wait_for(lambda: all(g.observer.count(t) >= count[t] + 100 for t in count), timeout=60,
+             what=f"the loop closed again through the restarted {node}")
+    result = g.stop()
+    assert result.exit_codes[node] == 0 and result.exit_codes["plant"] == 0, result.logs

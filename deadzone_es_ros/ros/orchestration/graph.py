@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -181,6 +182,18 @@ class Graph:
             self.stop()
             raise
         self._started_at = time.monotonic()
+
+    def restart(self, name: str, signum: int = signal.SIGKILL) -> None:
+        """End node ``name`` with ``signum`` (a crash: SIGKILL by default) and start it again with
+        the same command; its log goes on. What a robot's supervisor does."""
+        proc = self.processes[name]
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signum)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+        self._spawn(name, self.recorder_command() if name == "recorder" else self.command(name))
 
     def expected_edges(self) -> dict[str, tuple[str, tuple[str, ...]]]:
         """topic -> (publisher, subscribers) among the nodes this graph runs."""

@@ -244,7 +244,10 @@ class ProcessSet:
         if not self._state["guarded"]:
             self._state["guarded"] = True
             _acquire_guard()
-        log = open(os.path.join(self.log_dir, f"{name}.log"), "w", encoding="utf-8")
+        old = self._log_files.get(name)
+        if old is not None:                    # a restart: the log goes on
+            old.close()
+        log = open(os.path.join(self.log_dir, f"{name}.log"), "a" if old is not None else "w", encoding="utf-8")
         self._log_files[name] = log
         proc = on_long_lived_thread(lambda: subprocess.Popen(
             cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=dict(env),
