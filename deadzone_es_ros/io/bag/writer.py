@@ -190,6 +190,16 @@ class BagWriter:
         tmp.replace(self.path / "metadata.yaml")
         return info
 
+    def abandon(self) -> None:
+        """After a write failed (a full disk): close the file as it is, writing nothing more. The
+        chunks flushed before stay readable (:class:`BagReader` reports the truncation)."""
+        with self._lock:
+            self.closed = True
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+
     def __enter__(self) -> "BagWriter":
         return self
 

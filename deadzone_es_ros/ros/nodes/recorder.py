@@ -129,6 +129,10 @@ class TopicStats:
         self.sequence.register(sequence)
 
 
+class RecordingFailed(Exception):
+    """Writing the bag failed (a full disk, a removed directory): recording stops at once."""
+
+
 class Recorder(Node):
     """Subscribe to the requested topics and append every message to the bag."""
 
@@ -184,6 +188,7 @@ class Recorder(Node):
             self.bag.set_run_metadata(run)
         self.stats = {topic: TopicStats() for topic in topics}
         self.received = 0
+        self.failure: str | None = None
         self._sim_now_ns: int | None = None
         self._recording_subscriptions = []
         for topic in topics:     # namespace-relative (``-r __ns:=/robot1`` records /robot1/theta …)
@@ -192,7 +197,7 @@ class Recorder(Node):
                 topic_qos(topic, depth=READER_DEPTH), raw=True))
         #: table name -> the full name recorded in the bag
         self.full_names = {topic: sub.topic_name for topic, sub in zip(topics, self._recording_subscriptions)}
-        self._flush_timer = self.create_timer(flush_period / 2, self.bag.flush,
+        self._flush_timer = self.create_timer(flush_period / 2, self._flush,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(topics)} topics to '{self.bag.path}'"
                                f"{' (simulated time)' if self.use_sim_time else ''}")
@@ -216,6 +221,18 @@ class Recorder(Node):
             profiles = topic_profiles(topic)     # what the graph's publishers offer (topology table)
         self.bag.add_topic(full, type_name, profiles, digest, definition=self._definitions[topic])
 
+    def _flush(self) -> None:
+        try:
+            self.bag.flush()
+        except OSError as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        self.failure = (f"writing bag '{self.bag.path}' failed after {self.received} messages: "
+                        f"{exc.strerror or exc}; recording stopped, the flushed part stays readable")
+        self.bag.abandon()
+        raise RecordingFailed(self.failure)
+
     def on_message(self, topic: str, data: bytes, info: dict | None) -> None:
         wall_ns = time.time_ns()
         if not self.bag.has_topic(self.full_names[topic]):
@@ -229,7 +246,10 @@ class Recorder(Node):
         else:
             log_time = (info or {}).get("received_timestamp") or wall_ns
             publish_time = (info or {}).get("source_timestamp") or log_time
-        self.bag.write(self.full_names[topic], data, log_time, publish_time, sequence or 0)
+        try:
+            self.bag.write(self.full_names[topic], data, log_time, publish_time, sequence or 0)
+        except OSError as exc:
+            self._fail(exc)
         self.received += 1
         self.stats[topic].on_message(wall_ns, sequence)
 
@@ -299,6 +319,9 @@ def main(args=None) -> int:
     except BagError as exc:
         print(f"recorder: error: {exc}", file=sys.stderr)
         status = 2
+    except RecordingFailed as exc:
+        print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
+        status = 1
     finally:
         if node is not None:
             try:

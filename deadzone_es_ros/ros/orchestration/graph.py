@@ -255,8 +255,11 @@ class Graph:
     def run(self, sim_duration: float | None = None, wall_duration: float | None = None,
             until: Callable[[], bool] | None = None, timeout: float | None = None,
             progress: Callable[["Graph"], None] | None = None, progress_interval: float = 2.0,
-            stall_s: float = 15.0) -> str:
+            stall_s: float = 15.0, notice: Callable[[str], None] | None = None) -> str:
         """Block until the condition holds; returns why it returned.
+
+        ``notice`` (default: a line on stderr) hears at once when a process that is not a graph
+        node (the recorder) exits: the graph goes on, the user knows the recording stopped.
 
         Default: lockstep until the plant's ``t_end`` is fully observed, real time for
         ``t_end`` of wall time. Returns early: 'plant exited' if the plant stops (tilt limit),
@@ -276,9 +279,16 @@ class Graph:
                 until = lambda: time.monotonic() - start >= wall  # noqa: E731
         last_progress = start
         last_total, last_change = -1, start
+        told = {name for name, proc in self.processes.items() if proc.poll() is not None}
+        say = notice or (lambda text: print(text, file=sys.stderr, flush=True))
         while True:
             if until():
                 return "done"
+            for name, proc in self.processes.items():
+                if name not in self.nodes and name not in told and proc.poll() is not None:
+                    told.add(name)
+                    last = tail(self.log_text(name), 1).strip()
+                    say(f"{name} exited {proc.returncode}, the graph goes on" + (f": {last}" if last else ""))
             total = sum(self.observer.counts.values())
             if total != last_total:
                 last_total, last_change = total, time.monotonic()
