@@ -26,3 +26,17 @@ def test_the_seeker_refuses_theta_beyond_its_plausible_bound_and_nan():
     seeker = build_seeker(build_config({"extremum_seeker.theta_limit": 2.0}))
     assert seeker.accepts(1.9) and seeker.accepts(-2.0)
     assert not seeker.accepts(1e308) and not seeker.accepts(float("nan")) and not seeker.accepts(float("inf"))
+
+
+def test_the_latency_histogram_gives_percentiles_to_within_a_bin_in_fixed_memory():
+    from deadzone_es_ros.core.summary import Histogram, percentiles
+
+    rng = np.random.default_rng(0)
+    samples = rng.exponential(800.0, 50_000)
+    histogram = Histogram(width=10.0, bins=10_000)
+    for value in samples:
+        histogram.add(value)
+    exact = percentiles(samples)
+    for key, value in histogram.percentiles().items():
+        assert 0 <= value - exact[key] <= 10.0
+    assert histogram.counts.nbytes == 80_000 and len(histogram) == 50_000

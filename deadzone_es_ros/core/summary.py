@@ -78,6 +78,29 @@ def percentiles(samples, qs=(50, 99)) -> dict:
     return {f"p{q}": float(np.percentile(arr, q)) for q in qs}
 
 
+class Histogram:
+    """Fixed-memory distribution of a long-running measurement (e.g. a control latency over hours):
+    ``bins`` bins of ``width`` from 0, the last one open; percentiles to within one bin."""
+
+    def __init__(self, width: float, bins: int):
+        self.width = width
+        self.counts = np.zeros(bins, dtype=np.int64)
+
+    def add(self, value: float) -> None:
+        self.counts[min(int(value / self.width), self.counts.size - 1) if value > 0 else 0] += 1
+
+    def __len__(self) -> int:
+        return int(self.counts.sum())
+
+    def percentiles(self, qs=(50, 99)) -> dict:
+        """``{"p50": …}``: the upper edge of the bin holding each percentile (None when empty)."""
+        total = len(self)
+        if total == 0:
+            return {f"p{q}": None for q in qs}
+        cumulative = np.cumsum(self.counts)
+        return {f"p{q}": float((np.searchsorted(cumulative, q / 100 * total) + 1) * self.width) for q in qs}
+
+
 def span_rate(count: int, first: float, last: float) -> float | None:
     """Messages per second over a span: (count − 1) / (last − first); None for < 2 or no span."""
     return (count - 1) / (last - first) if count >= 2 and last > first else None

@@ -28,7 +28,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ...core.loop import build_plant
-from ...core.summary import percentiles
+from ...core.summary import Histogram
 from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import NodeExit, main_for, wait_until_matched
@@ -63,7 +63,7 @@ class PlantNode(Node):
         self.command_timeout = config.parameters["command_timeout"]
         self._last_u_s: float | None = None     # monotonic time of the last valid u (real time)
         self._motor_off = False
-        self.latencies_us: list[float] = []
+        self.latencies_us = Histogram(width=10.0, bins=10_000)     # 10 µs bins to 100 ms: fixed memory
         self._last_publish_ns = None
         self._timer = None
         self._t0 = None
@@ -100,7 +100,7 @@ class PlantNode(Node):
         """What the plant measured: steps, late controls, rejected u, control latency."""
         return {"mode": self.mode, "ticks": self.k, "late_controls": self.late_controls,
                 "rejected_u": self.u_guard.rejected, "refused_u": self.u_gate.refused,
-                "missed_steps": self.missed_steps, "watchdog_trips": self.watchdog_trips, "control_latency_us": percentiles(self.latencies_us)}
+                "missed_steps": self.missed_steps, "watchdog_trips": self.watchdog_trips, "control_latency_us": self.latencies_us.percentiles()}
 
     def finish(self):
         if self.mode == "realtime":
@@ -131,7 +131,7 @@ class PlantNode(Node):
             if self.mode == "realtime":
                 self._last_u_s = time.monotonic()
                 if self._last_publish_ns is not None and not self.u_fresh:
-                    self.latencies_us.append((time.monotonic_ns() - self._last_publish_ns) / 1e3)
+                    self.latencies_us.add((time.monotonic_ns() - self._last_publish_ns) / 1e3)
             self.u_fresh = True
         if self.running and self.mode == "lockstep":
             self.step(self.u_last)
