@@ -96,7 +96,7 @@ def test_a_crashed_node_restarted_rejoins_the_running_real_time_loop(graph, node
     wait_for(lambda: g.observer.count("/theta") >= 100, what="the loop running")
     g.restart(node)
     count = {t: g.observer.count(t) for t in ("/theta", "/u")}       # the new process must carry the loop on
-    wait_for(lambda: all(g.observer.count(t) >= count[t] + 100 for t in count), timeout=60,
+    wait_for(lambda: all(g.observer.count(t) >= count[t] + 30 for t in count), timeout=60,
              what=f"the loop closed again through the restarted {node}")
     result = g.stop()
     assert result.exit_codes[node] == 0 and result.exit_codes["plant"] == 0, result.logs

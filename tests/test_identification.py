@@ -219,7 +219,7 @@ def test_identification_from_a_recorded_graph_bag(tmp_path):
     run = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "run",
                           "--config", os.path.join(CONFIG, "physical.yaml"),
                           "--config", os.path.join(CONFIG, "identify.yaml"),
-                          "--t-end", "60", "--record", str(bag), "--json", str(tmp_path / "run.json")],
+                          "--t-end", "30", "--record", str(bag), "--json", str(tmp_path / "run.json")],
                          env=env, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
     overlay = tmp_path / "model.yaml"

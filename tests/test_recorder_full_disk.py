@@ -1,4 +1,4 @@
-"""The recorder on a full disk (a 2 MB tmpfs): it says so in one line the moment it happens,
+"""The recorder on a full disk (a 1 MB tmpfs): it says so in one line the moment it happens,
 exits 1 with the flushed part of the bag readable, and the graph runs on to its end."""
 
 import os
@@ -17,8 +17,8 @@ def small_disk(tmp_path):
     mount = tmp_path / "small"
     mount.mkdir()
     if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("needs root to mount a 2 MB tmpfs")
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)],
+        pytest.skip("needs root to mount a 1 MB tmpfs")
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
                       capture_output=True).returncode != 0:
         pytest.skip("this OS does not allow mounting a tmpfs here")
     try:
@@ -33,7 +33,7 @@ def test_a_full_disk_stops_the_recorder_at_once_and_the_graph_goes_on(small_disk
 
     notices = []
     bag = small_disk / "bag"
-    with Graph([PHYSICAL], {"simulation.t_end": 100.0}, mode="lockstep", record_bag=str(bag),
+    with Graph([PHYSICAL], {"simulation.t_end": 40.0}, mode="lockstep", record_bag=str(bag),
                log_dir=str(tmp_path / "logs"), match_timeout=60.0) as graph:
         reason = graph.run(timeout=900, stall_s=60, notice=notices.append)
         result = graph.stop()

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from .dead_zone import dead_zone_inverse
@@ -48,6 +47,8 @@ class LqgDesign:
 def design_lqg(model: WheelModel, state_weight: float, input_weight: float,
                process_noise_cov: float, measurement_noise_cov: float) -> LqgDesign:
     """LQR (Q = q I, R) via ``control.dlqr`` and Kalman gains via ``control.dare``."""
+    import control      # here: the seeker node and the bag verbs never pay for its import (~1 s)
+
     A, B, C, D = model.A, model.B.reshape(-1, 1), model.C, model.D.reshape(-1, 1)
     n, p = A.shape[0], C.shape[0]
     K, _, _ = control.dlqr(A, B, state_weight * np.eye(n), np.array([[input_weight]]))
