@@ -111,8 +111,8 @@ def test_a_second_publisher_on_u_is_refused_in_real_time_until_it_is_gone(graph)
     u.publish(Float64(data=0.5))
     wait_for(lambda: g.observer.count("/theta") >= 10, what="the plant stepping")
     stray = _Stray(g, "/u", readers=2)            # the plant and the observer
-    stray.publisher.publish(Float64(data=5.0))
-    u.publish(Float64(data=0.5))
+    stray.publisher.publish(Float64(data=1.0))   # inside the dead-zone too: θ stays 0 whatever is applied
+    u.publish(Float64(data=0.5))                  # the first publisher goes on: two live sequences
     _logged(g, "plant", "/u: 2 publishers (")
     stray.close()
 

@@ -85,9 +85,12 @@ class InputGate:
     * Lockstep: only the next publication sequence number of the publisher it follows, so a
       stray or duplicate message (``ros2 topic pub --once /u …``, a replay) never shifts the
       step count: steps are identified by sequence, not by counting arrivals.
-    * Real time: only while the input has exactly one publisher. A second one (a stray plant,
-      a replay left running) makes the node refuse the input and hold safe until one is gone;
-      both publishers are named in the log, once.
+    * Real time: only from one live publisher. Two live ones (a stray plant, a replay left
+      running) make the node refuse the input and hold safe until one is gone; the publishers
+      are named in the log, once. "Live" is read from the sequence numbers: a publisher that
+      restarted begins a new sequence and the old one never continues, while two publishers
+      interleave theirs. So a crashed publisher that discovery still counts (until its lease
+      expires) does not keep its restarted successor out.
     """
 
     def __init__(self, node, topic: str, lockstep: bool, hold: str):
@@ -99,6 +102,7 @@ class InputGate:
         self.refused = 0
         self.conflict = False
         self._last: int | None = None
+        self._switched_from: int | None = None     # where the previous sequence stopped
 
     def admit(self, info) -> bool:
         if self.lockstep:
@@ -111,11 +115,22 @@ class InputGate:
                 self._last = sequence
             return True
         publishers = self.subscription.get_publisher_count() if self.subscription is not None else 1
+        sequence = sequence_number(info)
         if publishers <= 1:
             if self.conflict:
                 self.conflict = False
                 self._node.get_logger().warning(f"{self.topic}: one publisher again; input accepted")
+            self._last, self._switched_from = sequence, None
             return True
+        if not self.conflict and sequence:
+            if self._last is None or sequence > self._last:
+                interleaved = self._switched_from is not None and sequence == self._switched_from + 1
+                if not interleaved:
+                    self._last = sequence
+                    return True
+            else:                              # a new sequence: a restarted publisher, or a second one
+                self._switched_from, self._last = self._last, sequence
+                return True
         if not self.conflict:
             self.conflict = True
             names = self.publisher_names()
