@@ -79,3 +79,21 @@ def write_json(path: str | None, payload: dict) -> None:
             handle.write("\n")
     except OSError as exc:
         raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None
+
+
+def load_run(bag: str, verb: str):
+    """The recorded run of ``bag`` (:func:`~deadzone_es_ros.io.recorded_run.load_recorded_run`);
+    a bag that cannot be read is one line (CliError), what the reader worked around a warning."""
+    import sys
+
+    from ...io.bag import BagError
+    from ...io.recorded_run import load_recorded_run
+    from ..errors import CliError
+
+    try:
+        run = load_recorded_run(bag)
+    except BagError as exc:
+        raise CliError(str(exc)) from None
+    if run.warning:
+        print(f"deadzone-es {verb}: warning: {run.warning}", file=sys.stderr)
+    return run

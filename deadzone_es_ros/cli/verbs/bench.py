@@ -1,11 +1,10 @@
 """``deadzone-es bench offline|graph|es``: simulator throughput, node-graph timing, estimator convergence."""
 
-
 from __future__ import annotations
 
-HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
-
 from ...benchmarks import es, graph, offline
+
+HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
 
 #: benchmark name -> (module, help); each module imports rclpy or the simulator only in main().
 BENCHMARKS = {

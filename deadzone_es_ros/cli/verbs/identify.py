@@ -10,12 +10,12 @@ identified`` and ``identified.A/B/C/D``), accepted by ``--config`` and ``--param
 
 from __future__ import annotations
 
-HELP = "identify the plant (CL-MOESP, Appendix B) from a recorded bag; write a design-model overlay"
-
 import json
 import os
 
 from ..errors import CliError
+
+HELP = "identify the plant (CL-MOESP, Appendix B) from a recorded bag; write a design-model overlay"
 
 
 def add_arguments(parser) -> None:

@@ -12,10 +12,7 @@ subscriptions do count as matched subscribers (give the graph ``observers`` ≥ 
 ``--duration`` ends it (exit 0). ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST.
 """
 
-
 from __future__ import annotations
-
-HELP = "list / hz / echo / dashboard for a running graph (no ros2 CLI needed)"
 
 import os
 import sys
@@ -27,6 +24,8 @@ from dataclasses import replace
 from ...core.topology import BY_NAME, DATA_QOS, TOPICS
 from ...io.cdr import cdr_float64, clock_stamp_ns
 from ..errors import CliError
+
+HELP = "list / hz / echo / dashboard for a running graph (no ros2 CLI needed)"
 
 DISCOVERY_WAIT_S = 3.0
 #: The simulated-time topic of the table (``hz --use-sim-time``, the dashboard's sim time).

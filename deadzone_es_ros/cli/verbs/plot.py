@@ -3,18 +3,16 @@
 A truncated bag: the readable prefix is plotted, one line says so, and the exit status is 1.
 """
 
-
 from __future__ import annotations
-
-HELP = "draw Fig 4.5-style panels from a bag"
 
 import os
 import sys
 
-from ...io.bag import BagError
-from ...io.recorded_run import load_recorded_run
-from ..errors import CliError
 from ...io.plotting import plot_run
+from ..errors import CliError
+from ._common import load_run
+
+HELP = "draw Fig 4.5-style panels from a bag"
 
 
 def add_arguments(parser) -> None:
@@ -23,12 +21,7 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    try:
-        run = load_recorded_run(args.bag)
-    except BagError as exc:
-        raise CliError(str(exc)) from None
-    if run.warning:
-        print(f"deadzone-es plot: warning: {run.warning}", file=sys.stderr)
+    run = load_run(args.bag, "plot")
     out = args.out or os.path.normpath(str(run.bag)).removesuffix(".mcap") + ".png"
     directory = os.path.dirname(os.path.abspath(out))
     os.makedirs(directory, exist_ok=True)

@@ -10,12 +10,10 @@ extremum seeker and they close the loop against recorded plant data. A truncated
 bag: one line says so, the readable prefix is played, exit status 1.
 """
 
-
 from __future__ import annotations
 
 import math
 
-HELP = "republish a recorded bag with its original timing"
 
 import sys
 import time
@@ -25,6 +23,8 @@ from ...core.topology import BY_NAME, DATA_QOS, PLANT_OUTPUT_TOPICS, QosSpec
 from ...io.bag import BagError, BagReader
 from ..errors import CliError
 from .monitor import CLOCK_TOPIC, ensure_localhost_discovery
+
+HELP = "republish a recorded bag with its original timing"
 
 #: What --clock publishes on (the table's simulated-time topic).
 CLOCK = CLOCK_TOPIC.name

@@ -1,6 +1,5 @@
 """``deadzone-es reproduce``: measure every chapter-4 number of the README table."""
 
-
 from __future__ import annotations
 
 HELP = "measure every chapter-4 number of the README's reproduction table (offline)"

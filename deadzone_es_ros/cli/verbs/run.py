@@ -9,10 +9,7 @@ nodes and still print the summary so far, with ``stopped_reason`` "interrupted (
 etc., and exit status 1.
 """
 
-
 from __future__ import annotations
-
-HELP = "run the three-node ROS 2 graph (lockstep or real time) and summarise it"
 
 import json
 import math
@@ -25,6 +22,8 @@ import time
 from ..errors import CliError
 from ...core.config import build_config
 from ._common import add_experiment_arguments, check_output, overrides_from_args, raw_parameters, write_json
+
+HELP = "run the three-node ROS 2 graph (lockstep or real time) and summarise it"
 
 
 def add_arguments(parser) -> None:

@@ -1,9 +1,6 @@
 """``deadzone-es simulate``: the closed loop offline, with series, PNG and JSON summary."""
 
-
 from __future__ import annotations
-
-HELP = "run the closed loop offline (no ROS) and write series, PNG and JSON summary"
 
 import json
 import os
@@ -14,6 +11,8 @@ from ...core.summary import run_summary
 from ...core.topology import RUN_SERIES
 from ..errors import CliError
 from ._common import add_experiment_arguments, check_output, experiment_from_args, write_json
+
+HELP = "run the closed loop offline (no ROS) and write series, PNG and JSON summary"
 
 
 def add_arguments(parser) -> None:

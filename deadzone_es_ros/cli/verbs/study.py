@@ -8,12 +8,12 @@ final δ̂, final J, time until δ̂ stays within ±0.1 of δ).
 
 from __future__ import annotations
 
-HELP = "parameter study (thesis §4.5.3): one curve per value of K, phase, L, a, delta_hat0, true_dead_zone, noise"
-
 import json
 import os
 
 import numpy as np
+
+HELP = "parameter study (thesis §4.5.3): one curve per value of K, phase, L, a, delta_hat0, true_dead_zone, noise"
 
 #: PARAM -> (parameter name, batched keyword of simulate_batch or None, default values, unit note)
 STUDIES = {
