@@ -4,3 +4,6 @@
 PARENT_PID_ENV = "DEADZONE_ES_PARENT_PID"
 #: A directory where a node writes ``<node>.report.json`` at exit (what its ``report()`` returns).
 REPORT_DIR_ENV = "DEADZONE_ES_REPORT_DIR"
+#: Written by the recorder into the report directory every flush: ``{topic: messages received}``,
+#: so an orchestrator can keep the publishers alive until the recorder has caught up.
+RECORDER_PROGRESS_FILE = "recorder.progress.json"

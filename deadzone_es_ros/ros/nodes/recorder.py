@@ -38,6 +38,7 @@ from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, message_def
                        qos_profile, run_metadata_for, topic_profiles, type_description_hash)
 from ...io.cdr import clock_stamp_ns  # noqa: E402
 from ...io.parameter_files import load_parameter_files  # noqa: E402
+from ..environment import RECORDER_PROGRESS_FILE, REPORT_DIR_ENV  # noqa: E402
 from ..executor import make_executor  # noqa: E402
 from ..guards import SequenceTracker, sequence_number  # noqa: E402
 from ..message_types import UnknownMessageType, message_class  # noqa: E402
@@ -226,6 +227,20 @@ class Recorder(Node):
             self.bag.flush()
         except OSError as exc:
             self._fail(exc)
+        self._report_progress()
+
+    def _report_progress(self) -> None:
+        """``{topic: received}`` for an orchestrator (``$DEADZONE_ES_REPORT_DIR``), atomically."""
+        directory = os.environ.get(REPORT_DIR_ENV)
+        if not directory:
+            return
+        path = os.path.join(directory, RECORDER_PROGRESS_FILE)
+        try:
+            with open(path + ".tmp", "w", encoding="utf-8") as handle:
+                json.dump({topic: s.count for topic, s in self.stats.items()}, handle)
+            os.replace(path + ".tmp", path)
+        except OSError:
+            pass                        # progress is a courtesy; the bag is what matters
 
     def _fail(self, exc: OSError) -> None:
         self.failure = (f"writing bag '{self.bag.path}' failed after {self.received} messages: "

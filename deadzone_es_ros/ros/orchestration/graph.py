@@ -36,7 +36,7 @@ import numpy as np
 from ...core.config import build_config
 from ...core.topology import MODES, NODES, iter_edges, normalize_namespace, topics_for
 from ...io.parameter_files import load_parameter_files, yaml_value
-from ..environment import PARENT_PID_ENV, REPORT_DIR_ENV
+from ..environment import PARENT_PID_ENV, RECORDER_PROGRESS_FILE, REPORT_DIR_ENV
 from .observer import Observation, Observer
 from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-exported
 
@@ -183,6 +183,30 @@ class Graph:
             raise
         self._started_at = time.monotonic()
 
+    def wait_for_recorder(self, stall_s: float = 15.0, timeout_s: float = 300.0) -> bool:
+        """Before the nodes stop: wait until the recorder has received what the observer did on
+        every topic. A recorder starved by a busy host lags at the transport level and gets the
+        rest by reliable retransmission, which needs the publishers alive. Gives up when its
+        count stalls for ``stall_s`` (or it exited); True when it caught up."""
+        path = os.path.join(self.log_dir, RECORDER_PROGRESS_FILE)
+        deadline = time.monotonic() + timeout_s
+        last, changed = None, time.monotonic()
+        target = dict(self.observer.counts)          # what was published by now (a running graph goes on)
+        while time.monotonic() < deadline and self.processes["recorder"].poll() is None:
+            try:
+                with open(path, encoding="utf-8") as fh:
+                    progress = json.load(fh)
+            except (OSError, ValueError):
+                progress = {}
+            if progress and all(progress.get(topic, 0) >= count for topic, count in target.items() if topic in progress):
+                return True
+            if progress != last:
+                last, changed = progress, time.monotonic()
+            elif time.monotonic() - changed > stall_s:
+                return False
+            time.sleep(0.05)
+        return False
+
     def restart(self, name: str, signum: int = signal.SIGKILL) -> None:
         """End node ``name`` with ``signum`` (a crash: SIGKILL by default) and start it again with
         the same command; its log goes on. What a robot's supervisor does."""
@@ -314,6 +338,8 @@ class Graph:
         try:
             if self.observer and self.mode == "lockstep":
                 self.observer.drain()          # an idle lockstep graph: take what is still queued
+            if self.observer and "recorder" in self.processes:
+                self.wait_for_recorder()       # its publishers alive until it has everything
         finally:
             killed = self._children.stop(grace_s, last=("recorder",))   # even if a signal interrupted the drain
         if self.observer:
