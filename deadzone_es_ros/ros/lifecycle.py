@@ -182,9 +182,34 @@ def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") ->
                 write_report(node)
             except Exception as exc:  # noqa: BLE001 - never turn a clean stop into a traceback
                 print(f"{name}: error while stopping: {exc}", file=sys.stderr, flush=True)
+        teardown(node, name, status)
+    return status
+
+
+#: Seconds the DDS teardown (destroying the node, shutting rclpy down) may take at exit.
+TEARDOWN_S = 2.0
+
+
+def teardown(node: Node | None, name: str, status: int, timeout_s: float = TEARDOWN_S) -> None:
+    """Destroy the node and shut rclpy down, but never hang the exit on it: Fast DDS has been
+    seen blocking in ``destroy_node`` for seconds on a loaded host (a suite run, once in a few
+    hundred stops). Past ``timeout_s`` the process exits with its status without it; the OS
+    reclaims everything and peers drop the participant when its lease expires."""
+    import threading
+
+    def work():
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return status
+
+    worker = threading.Thread(target=work, name="dds-teardown", daemon=True)
+    worker.start()
+    worker.join(timeout_s)
+    if worker.is_alive():
+        print(f"{name}: DDS teardown did not finish within {timeout_s:g} s; exiting without it",
+              file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(status)
 
 
 def main_for(node_class, args=None) -> None:
