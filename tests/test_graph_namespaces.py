@@ -13,9 +13,14 @@ from tests.paths import DEADLINE_S, wait_for
 pytestmark = pytest.mark.graph
 
 
+# At rest (x(0) = 0): the robots cannot fall while the second graph's start-up starves the first on
+# a loaded host (the point here is which messages reach whom, not balancing).
+AT_REST = {"simulation.t_end": 1000.0, "physical.initial_state": [0.0, 0.0, 0.0, 0.0]}
+
+
 def test_two_graphs_in_two_namespaces_on_one_domain_do_not_see_each_other(graph):
-    a = graph({"simulation.t_end": 1000.0}, mode="realtime", namespace="/robot1")
-    b = graph({"simulation.t_end": 1000.0}, mode="realtime", namespace="/robot2", domain_id=a.domain_id)
+    a = graph(AT_REST, mode="realtime", namespace="/robot1")
+    b = graph(AT_REST, mode="realtime", namespace="/robot2", domain_id=a.domain_id)
     for g in (a, b):
         wait_for(lambda g=g: g.observer.count("/theta") >= 200, what=f"{g.namespace} running")
     infos = a.observer.node.get_publishers_info_by_topic("/robot1/u")

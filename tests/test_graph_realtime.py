@@ -15,7 +15,10 @@ STEPS = 300
 
 
 def test_realtime_graph_closes_the_loop_and_publishes_every_topic(graph):
-    g = graph({"simulation.t_end": 1000.0, "extremum_seeker.start_time": 0.0}, mode="realtime")
+    # a watchdog of 1 s and a 10 rad tilt stop: a loaded host may stall the controller for more than
+    # the default 0.1 s, and the motor-off that follows must not end this behavioural test
+    g = graph({"simulation.t_end": 1000.0, "extremum_seeker.start_time": 0.0, "command_timeout": 1.0,
+               "tilt_limit": 10.0}, mode="realtime")
     wait_for(lambda: min(g.observer.count(t) for t in ("/theta", "/u", "/delta_hat", "/measurement")) >= STEPS,
              timeout=120, what=f"{STEPS} samples on /theta, /u, /delta_hat, /measurement")
     for name, proc in g.processes.items():
