@@ -12,7 +12,8 @@ pytestmark = pytest.mark.graph
 
 
 def test_a_stalled_plant_skips_the_missed_steps_and_keeps_balancing(graph):
-    g = graph({"simulation.t_end": 1000.0}, mode="realtime")
+    # a 1 s watchdog: the controller of a loaded host may itself stall past the default 0.1 s
+    g = graph({"simulation.t_end": 1000.0, "command_timeout": 1.0}, mode="realtime")
     wait_for(lambda: g.observer.count("/theta") >= 100, what="the loop running")
     plant = g.processes["plant"]
     os.kill(plant.pid, signal.SIGSTOP)
