@@ -4,6 +4,7 @@ is ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` inside the namespaces only (their on
 veth pair, so no traffic can leave it). The lockstep loop gives the offline simulator's δ̂ bit for
 bit. The namespaces and the link are removed at the end, also on failure."""
 
+import json
 import os
 import shutil
 import signal
@@ -58,7 +59,8 @@ def test_plant_on_one_host_and_controller_seeker_on_another_match_the_offline_ru
 
     plant_host, control_host = two_hosts
     env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": str(ros_domain(41)),
-           "PYTHONUNBUFFERED": "1", "DEADZONE_ES_PARENT_PID": str(os.getpid())}
+           "PYTHONUNBUFFERED": "1", "DEADZONE_ES_PARENT_PID": str(os.getpid()),
+           "DEADZONE_ES_REPORT_DIR": str(tmp_path)}
     params = ["--params-file", PHYSICAL, "-p", "observers:=1"]
     for name, value in OVERRIDES.items():
         params += ["-p", f"{name}:={value}"]
@@ -81,6 +83,16 @@ def test_plant_on_one_host_and_controller_seeker_on_another_match_the_offline_ru
         wait_for(lambda: "experiment complete" in plant_log.read_text() or procs["plant"].poll() is not None,
                  timeout=DEADLINE_S * 4, what="the plant completing its lockstep run across the veth link")
         assert "experiment complete after 500 steps" in plant_log.read_text(), plant_log.read_text()
+        # the publishers stay up until the recorder has everything (a loaded host lets it lag)
+        progress = tmp_path / "recorder.progress.json"
+
+        def recorded_all():
+            try:
+                counts = json.loads(progress.read_text())
+            except (OSError, ValueError):
+                return False
+            return counts.get("/theta", 0) >= 500 and counts.get("/delta_hat", 0) >= 500
+        wait_for(recorded_all, timeout=DEADLINE_S * 4, what="the recorder receiving all 500 steps")
     finally:
         for proc in procs.values():
             if proc.poll() is None:

@@ -153,6 +153,7 @@ def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") ->
         print(f"{name}: error: {' '.join(str(exc).split())}", file=sys.stderr, flush=True)
         return 2
     exit_with_parent()
+    exit_deadline(rclpy.get_default_context(), name)
     try:
         node = node_factory()
         name = node.get_name()
@@ -184,6 +185,29 @@ def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") ->
                 print(f"{name}: error while stopping: {exc}", file=sys.stderr, flush=True)
         teardown(node, name, status)
     return status
+
+
+#: Seconds a node may take to stop once its context is shut down (a signal) before it exits anyway.
+STOP_DEADLINE_S = 3.0
+
+
+def exit_deadline(context, name: str, deadline_s: float = STOP_DEADLINE_S) -> None:
+    """A node never hangs on its way out: once a signal has shut its context down, a watcher
+    thread gives the stop ``deadline_s`` (below an orchestrator's 5 s grace) and then dumps every
+    thread's stack into the log and exits 0. A stop that hangs is a bug to read in that log
+    (seen twice in many hundreds of stops on a loaded host); a robot must not wait on it."""
+    import threading
+
+    def watch():
+        while context.ok():
+            time.sleep(0.1)
+        time.sleep(deadline_s)
+        print(f"{name}: still stopping {deadline_s:g} s after the shutdown signal; exiting (stacks follow)",
+              file=sys.stderr, flush=True)
+        faulthandler.dump_traceback(all_threads=True)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="stop-deadline", daemon=True).start()
 
 
 #: Seconds the DDS teardown (destroying the node, shutting rclpy down) may take at exit.
