@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import sys
 
-from ..errors import CliError
 from ...core.summary import run_summary
 from ._common import load_run, write_json
 
