@@ -1,6 +1,7 @@
-"""The lockstep graph reproduces the offline simulator bit for bit (same objects, same order).
+"""The lockstep graph reproduces the offline simulator bit for bit (same objects, same order),
+as three processes and composed in one (graph_container).
 
-One graph run (module scope) is read by every test here.
+One graph run per variant (module scope) is read by every test here.
 """
 
 import numpy as np
@@ -21,9 +22,9 @@ def reference():
     return simulate(load_config([PHYSICAL], **OVERRIDES))
 
 
-@pytest.fixture(scope="module")
-def run(module_graph):
-    g = module_graph(OVERRIDES, mode="lockstep")
+@pytest.fixture(scope="module", params=[False, True], ids=["processes", "composed"])
+def run(module_graph, request):
+    g = module_graph(OVERRIDES, mode="lockstep", compose=request.param)
     reason = g.run(timeout=600, stall_s=60)
     result = g.stop()
     assert reason == "done", (reason, result.observed.counts, g.log_tails())

@@ -67,7 +67,10 @@ class Topic:
 
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", ("controller", "extremum_seeker"),
+    # No graph node needs /clock to step (lockstep steps on sequence numbers): only the recorder
+    # (which stamps messages in simulated time) and observers read it, so no node pays a Python
+    # callback per tick for it. A node started with use_sim_time:=true still follows it.
+    Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", (),
           "simulated time t_k = k Ts, owned by the plant in lockstep", qos=CLOCK_QOS, plant_output=True,
           lockstep_only=True),
     Topic("/measurement", "sensor_msgs/msg/JointState", "plant", ("controller",),

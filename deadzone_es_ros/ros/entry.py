@@ -1,5 +1,5 @@
 """Console-script entry points of the node executables (``plant``, ``controller``,
-``extremum_seeker``, ``recorder``).
+``extremum_seeker``, ``recorder``, and ``graph_container``, the first three in one process).
 
 This module imports nothing heavy: until rclpy has installed its own handlers, SIGINT and
 SIGTERM end the process quietly with status 0 (a signal during the second-long imports would
@@ -21,6 +21,11 @@ def _launch(node: str, module: str) -> None:
         if node == "recorder":
             from .nodes.recorder import HELP
             print(HELP)
+        elif node == "graph_container":
+            from .parameters import parameter_help
+            print("graph_container: plant, controller and extremum_seeker composed in one process "
+                  "(one executor).\n")
+            print("\n\n".join(parameter_help(name) for name in ("plant", "controller", "extremum_seeker")))
         else:
             from .parameters import parameter_help
             print(parameter_help(node))
@@ -44,3 +49,7 @@ def extremum_seeker() -> None:
 
 def recorder() -> None:
     _launch("recorder", "deadzone_es_ros.ros.nodes.recorder")
+
+
+def graph_container() -> None:
+    _launch("graph_container", "deadzone_es_ros.ros.container")

@@ -11,12 +11,18 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
+
+#: Seconds between two polls of the QoS event handlers (incompatible QoS or type, liveliness…):
+#: they are status changes, not data, and adding each one to the wait set on every wake-up cost
+#: a tenth of a lockstep step (py-spy, README "Performance").
+EVENT_POLL_S = 0.1
 
 #: rclpy releases whose internals LeanExecutor was written and tested against.
 SUPPORTED_RCLPY = ("7.1.",)
@@ -52,7 +58,8 @@ class LeanExecutor(SingleThreadedExecutor):
     the entity lists (and their handle pointers) are rebuilt only when the executor is woken
     (``Node`` creating/destroying a subscription, timer or service, ``add_node``); each
     iteration re-adds the cached handles to the same wait set, waits once and runs every ready
-    timer, subscription, service, client, guard condition and event handler in rclpy's order.
+    timer, subscription, service, client, guard condition and event handler in rclpy's order
+    (QoS event handlers are polled every :data:`EVENT_POLL_S` only).
     Callbacks run inline (plain functions, as in every node of this package), one thread;
     entities are destroyed by the spinning thread or after ``spin`` returned (the wait does
     not hold their handles, only the executor's guard conditions and the context).
@@ -60,10 +67,14 @@ class LeanExecutor(SingleThreadedExecutor):
     from ``spin``; ``shutdown()`` makes ``spin`` return.
     """
 
-    def __init__(self, *, context=None):
+    def __init__(self, *, context=None, drain: bool = False):
         super().__init__(context=context)
         self._stale = True
         self._wait_set = None
+        self._next_events = 0.0
+        #: take every queued message of a ready subscription per wake-up, not one: a reader that
+        #: falls behind (the recorder on a busy host) then pays one wait per burst, not per message
+        self.drain = drain
 
     def wake(self) -> None:
         self._stale = True
@@ -134,14 +145,21 @@ class LeanExecutor(SingleThreadedExecutor):
                 ws.add_timer(handle)
             for handle in self._guard_handles:
                 ws.add_guard_condition(handle)
-            for waitable in self._waitables:
-                waitable.add_to_wait_set(ws)
+            now = time.monotonic()
+            poll_events = now >= self._next_events
+            if poll_events:
+                self._next_events = now + EVENT_POLL_S
+                for waitable in self._waitables:
+                    waitable.add_to_wait_set(ws)
+            elif self._waitables:               # wake up for the next event poll at the latest
+                left = self._next_events - now
+                timeout_sec = left if timeout_sec is None or timeout_sec < 0 else min(timeout_sec, left)
             ws.wait(timeout_sec_to_nsec(timeout_sec))
         if self._is_shutdown:
             return
         if not self._context.ok():
             raise ExternalShutdownException()
-        ready_waitables = [w for w in self._waitables if w.is_ready(ws)]
+        ready_waitables = [w for w in self._waitables if w.is_ready(ws)] if poll_events else []
         ready_guards = ws.get_ready_entities("guard_condition")
         by_pointer = self._by_pointer
         # A callback may destroy an entity that is ready too (InvalidHandle): skip it; the
@@ -158,18 +176,23 @@ class LeanExecutor(SingleThreadedExecutor):
                 continue
             timer.callback()
         subs = by_pointer["subscription"]
+        drain = self.drain
         for pointer in ws.get_ready_entities("subscription"):
             sub = subs[pointer]
-            try:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            except InvalidHandle:
-                continue
-            if taken is not None:
+            while True:
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                except InvalidHandle:
+                    break
+                if taken is None:
+                    break
                 if sub._callback_type is Subscription.CallbackType.MessageOnly:
                     sub.callback(taken[0])
                 else:
                     sub.callback(*taken)
+                if not drain:
+                    break
         for gc in self._node_guards:
             if gc.handle.pointer in ready_guards and gc.callback is not None:
                 gc.callback()
@@ -208,21 +231,9 @@ class LeanExecutor(SingleThreadedExecutor):
                 coroutine.close()
 
 
-def make_executor(context):
-    """The executor of a node process: :class:`LeanExecutor`; ``DEADZONE_ES_EXECUTOR=single``
-    selects rclpy's SingleThreadedExecutor and ``events`` rclpy's EventsExecutor (see
-    ``deadzone-es bench graph``)."""
-    kind = os.environ.get("DEADZONE_ES_EXECUTOR", "lean")
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    if kind == "single":
-        return SingleThreadedExecutor(context=context)
-    return LeanExecutor(context=context)
-
-
-def make_executor(context):
-    """The executor of a node process (see the module docstring)."""
+def make_executor(context, drain: bool = False):
+    """The executor of a node process (see the module docstring); ``drain``: see
+    :attr:`LeanExecutor.drain` (rclpy's executors take one message per wake-up)."""
     kind = os.environ.get("DEADZONE_ES_EXECUTOR", "")
     if kind == "events":
         from rclpy.experimental import EventsExecutor
@@ -234,4 +245,4 @@ def make_executor(context):
               f"({', '.join(v + 'x' for v in SUPPORTED_RCLPY)}): using rclpy's SingleThreadedExecutor",
               file=sys.stderr, flush=True)
         return SingleThreadedExecutor(context=context)
-    return LeanExecutor(context=context)
+    return LeanExecutor(context=context, drain=drain)

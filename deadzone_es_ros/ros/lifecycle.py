@@ -141,8 +141,20 @@ def _subscriber_nodes(node: Node, topic: str) -> set[str]:
 
 def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") -> int:
     """``main`` of a node process (see the module docstring)."""
+    return run_nodes([node_factory], args, name)
+
+
+def run_nodes(node_factories: Iterable[Callable[[], Node]], args=None, name: str = "node") -> int:
+    """``main`` of a process running one node or several (composed, as a component container
+    does): one context, one executor; the nodes are all created, then started in order (a start
+    that waits for peers spins the executor, so the nodes created already answer), then spun
+    together. A node that ends the process (NodeExit, a signal) ends them all; each one's
+    ``finish`` and report run at exit."""
     status = 0
+    node_factories = list(node_factories)
+    nodes: list[Node] = []
     node = None
+    started = False
     # A stuck node can be asked for its stacks (the orchestrator does before it SIGKILLs one).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     signal.signal(signal.SIGINT, signal.default_int_handler)     # rclpy.init chains its own handlers
@@ -155,11 +167,17 @@ def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") ->
     exit_with_parent()
     exit_deadline(rclpy.get_default_context(), name)
     try:
-        node = node_factory()
-        name = node.get_name()
+        for factory in node_factories:
+            node = factory()
+            nodes.append(node)
+        if len(nodes) == 1:
+            name = node.get_name()
         executor = make_executor(node.context)
-        executor.add_node(node)
-        node.start(executor)
+        for each in nodes:
+            executor.add_node(each)
+        started = True
+        for each in nodes:
+            each.start(executor)
         executor.spin()
     except (ConfigError, TimeoutError) as exc:
         print(f"{name}: error: {exc}", file=sys.stderr, flush=True)
@@ -169,7 +187,7 @@ def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") ->
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
     except Exception as exc:  # noqa: BLE001
-        if node is None:      # e.g. the LQG design failed for these parameters
+        if not started:       # e.g. the LQG design failed for these parameters
             print(f"{name}: error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
             status = 2
         elif rclpy.ok(context=node.context):
@@ -177,13 +195,14 @@ def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") ->
         else:
             status = 0        # a publish racing the signal-triggered shutdown: still a clean stop
     finally:
-        if node is not None:
+        for each in nodes:
             try:
-                node.finish()
-                write_report(node)
-            except Exception as exc:  # noqa: BLE001 - never turn a clean stop into a traceback
-                print(f"{name}: error while stopping: {exc}", file=sys.stderr, flush=True)
-        teardown(node, name, status)
+                each.finish()
+                write_report(each)
+            except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - a clean stop stays one
+                print(f"{each.get_name()}: error while stopping: {type(exc).__name__} {exc}",
+                      file=sys.stderr, flush=True)
+        teardown(nodes, name, status)
     return status
 
 
@@ -214,7 +233,7 @@ def exit_deadline(context, name: str, deadline_s: float = STOP_DEADLINE_S) -> No
 TEARDOWN_S = 2.0
 
 
-def teardown(node: Node | None, name: str, status: int, timeout_s: float = TEARDOWN_S) -> None:
+def teardown(nodes: list[Node], name: str, status: int, timeout_s: float = TEARDOWN_S) -> None:
     """Destroy the node and shut rclpy down, but never hang the exit on it: Fast DDS has been
     seen blocking in ``destroy_node`` for seconds on a loaded host (a suite run, once in a few
     hundred stops). Past ``timeout_s`` the process exits with its status without it; the OS
@@ -222,7 +241,7 @@ def teardown(node: Node | None, name: str, status: int, timeout_s: float = TEARD
     import threading
 
     def work():
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
 

@@ -1,8 +1,8 @@
-"""``deadzone-es bench offline|graph|es``: simulator throughput, node-graph timing, estimator convergence."""
+"""``deadzone-es bench offline|graph|es|profile``: simulator throughput, node-graph timing, estimator convergence."""
 
 from __future__ import annotations
 
-from ...benchmarks import es, graph, offline
+from ...benchmarks import es, graph, offline, profile
 
 HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
 
@@ -11,6 +11,7 @@ BENCHMARKS = {
     "offline": (offline, "offline simulator throughput (single and batched runs)"),
     "es": (es, "convergence time of every gradient estimator x model x delta_hat(0)"),
     "graph": (graph, "3-node graph: lockstep steps/s, ping-pong RTT floor, real-time jitter and latency"),
+    "profile": (profile, "where the CPU of a lockstep run goes, per process (py-spy)"),
 }
 
 

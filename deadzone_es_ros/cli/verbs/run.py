@@ -19,6 +19,8 @@ import signal
 import sys
 import time
 
+import numpy as np
+
 from ..errors import CliError
 from ...core.config import build_config
 from ._common import add_experiment_arguments, check_output, overrides_from_args, raw_parameters, write_json
@@ -37,6 +39,9 @@ def add_arguments(parser) -> None:
                         help="node logs and pids.json (the node PIDs) here (default: a temporary directory)")
     parser.add_argument("--namespace", default="/", metavar="NS",
                         help="run the graph in this ROS namespace (/robot1: /robot1/theta …; /clock stays global)")
+    parser.add_argument("--compose", action="store_true",
+                        help="run the three nodes in one process (graph_container): the same numbers, "
+                             "about twice as fast in lockstep; a node can then not be restarted alone")
     parser.add_argument("--match-timeout", type=float, default=60.0, metavar="S",
                         help="how long the nodes may take to start and find each other (default: 60 s)")
 
@@ -192,6 +197,45 @@ def topic_rates(observed, mode: str, namespace: str = "/") -> dict:
     return out
 
 
+def bag_topic_rates(bag: str, mode: str) -> dict:
+    """{full topic name: {count, rate_hz}} as recorded: the recorder stamps messages with their
+    receive time, in simulated time in lockstep (as ``ros2 bag record --use-sim-time``)."""
+    from ...core.summary import span_rate
+    from ...io.bag import BagReader
+
+    spans: dict[str, list] = {}
+    for message in BagReader(bag).messages():
+        entry = spans.get(message.topic)
+        if entry is None:
+            spans[message.topic] = [1, message.log_time, message.log_time]
+        else:
+            entry[0] += 1
+            entry[2] = message.log_time
+    out = {}
+    for topic, (count, first, last) in sorted(spans.items()):
+        rate = span_rate(count, first * 1e-9, last * 1e-9)
+        out[topic] = {"count": int(count), "rate_hz": None if rate is None else round(float(rate), 3)}
+    return out
+
+
+def _series(args, seen, graph):
+    """The run's series, /theta wall span and topic counts: from the bag when recording (the
+    observer watched only the progress topics), else from the observer. A bag the recorder could
+    not finish (full disk) gives its readable prefix; ``note`` says where the numbers come from."""
+    if not args.record:
+        return seen.values, seen.wall_time_s("/theta"), topic_rates(seen, args.mode, graph.namespace), ""
+    from ...io.bag import BagError
+    from ...io.recorded_run import load_recorded_run
+
+    try:
+        run = load_recorded_run(args.record)
+    except BagError as exc:
+        empty = {name: np.zeros(0) for name in ("theta", "delta_hat", "cost", "gradient")}
+        return empty, None, {}, f"; the bag cannot be read: {exc}"
+    note = f"; the bag is {run.truncation}" if run.truncation else ""
+    return run.signals, run.wall_time_s, bag_topic_rates(args.record, args.mode), note
+
+
 def _remove_empty_bag(path: str | None) -> None:
     """Remove a bag directory the recorder created but wrote no message into."""
     from ...io.bag import BagError, BagReader
@@ -233,8 +277,11 @@ def _main(args, interrupts: _Interrupts) -> int:
     print(f"deadzone-es run: {args.mode} graph, {config.plant.model} model, t_end = {config.t_end:g} s", file=sys.stderr)
     started = time.monotonic()
     try:
+        # With a recorder the bag keeps the series and this process watches only what the
+        # progress line shows (every reader costs each publisher a delivery per message).
         graph = Graph(args.config, overrides, mode=args.mode, record_bag=args.record, log_dir=args.log_dir,
-                      match_timeout=args.match_timeout, run_metadata=metadata, namespace=args.namespace)
+                      match_timeout=args.match_timeout, run_metadata=metadata, namespace=args.namespace,
+                      observe="progress" if args.record else "all", compose=args.compose)
         graph.start()
     except GraphError as exc:
         _remove_empty_bag(args.record)               # a failed start leaves nothing behind
@@ -256,27 +303,29 @@ def _main(args, interrupts: _Interrupts) -> int:
         reason = f"interrupted ({interrupts.noted[0]})"
     wall = time.monotonic() - started
     seen = result.observed
-    theta, delta_hat, cost = seen.series("theta"), seen.series("delta_hat"), seen.series("cost")
-    steps = min(len(theta), len(delta_hat), len(cost), len(seen.series("gradient")))
+    series, wall_time_s, topics, note = _series(args, seen, graph)
+    theta, delta_hat, cost = series["theta"], series["delta_hat"], series["cost"]
+    steps = min(len(theta), len(delta_hat), len(cost), len(series["gradient"]))
     if steps == 0:
-        raise CliError(f"no complete step observed ({reason})\n{graph.log_tails()}")
+        raise CliError(f"no complete step observed ({reason}){note}\n{graph.log_tails()}")
     stopped = None
     if result.exit_codes.get("plant") == 3:
         stopped = "tilt limit exceeded (plant exit status 3)"
     elif reason not in ("done",):
         stopped = reason
     failed = {n: c for n, c in result.exit_codes.items() if c not in (0, None) and not (n == "plant" and c == 3)}
-    summary = run_summary(seen.values, config, seen.wall_time_s("/theta"), stopped, mode=args.mode,
-                          topics=topic_rates(seen, args.mode, graph.namespace), exit_codes=result.exit_codes,
+    summary = run_summary(series, config, wall_time_s, stopped, mode=args.mode,
+                          topics=topics, exit_codes=result.exit_codes,
                           log_dir=graph.log_dir, total_wall_time_s=round(wall, 3))
     if args.record:
         summary["bag"] = args.record
+        if note:
+            summary["bag_note"] = note[2:]
     if args.out:
         from ...io.plotting import plot_run
-        import numpy as np
         os.makedirs(args.out, exist_ok=True)
         start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
-        gradient = seen.series("gradient")[:steps]
+        gradient = series["gradient"][:steps]
         summary["png"] = plot_run(np.arange(steps) * config.sample_time, delta_hat[:steps], theta[:steps],
                                   cost[:steps], gradient, os.path.join(args.out, "run.png"),
                                   title=f"{config.plant.model} model ({args.mode} graph), true δ = "

@@ -304,7 +304,7 @@ def spin_until_signalled(node: Recorder, drain_s: float = DRAIN_S, quiet_s: floa
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    executor = make_executor(node.context)
+    executor = make_executor(node.context, drain=True)
     executor.add_node(node)
     while not stop.is_set():
         executor.spin_once(timeout_sec=0.1)

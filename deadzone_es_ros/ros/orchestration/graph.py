@@ -40,6 +40,16 @@ from ..environment import PARENT_PID_ENV, RECORDER_PROGRESS_FILE, REPORT_DIR_ENV
 from .observer import Observation, Observer
 from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-exported
 
+#: What the in-process observer subscribes to: ``all`` topics (it keeps every series: the tests,
+#: runs without a recorder), or ``progress``: θ, δ̂ and J only, for the progress line and the
+#: step count, while the recorder keeps the series (``deadzone-es run --record``). Each reader
+#: costs every publisher one delivery per message: ``progress`` takes 6 of them off each step.
+OBSERVE = ("all", "progress")
+#: The process that runs the three nodes when the graph is composed.
+CONTAINER = "graph_container"
+PROGRESS_TOPICS = ("/theta", "/delta_hat", "/cost")
+
+
 class GraphError(RuntimeError):
     """The graph did not come up (or a node failed); the message carries the node logs' tails."""
 
@@ -91,17 +101,33 @@ class Graph:
                  mode: str = "lockstep", domain_id: int | None = None, observers: int | None = None,
                  record_bag: str | None = None, log_dir: str | None = None, nodes: Iterable[str] = NODES,
                  match_timeout: float = 20.0, env: Mapping[str, str] | None = None,
-                 run_metadata: Mapping[str, Any] | None = None, namespace: str = "/"):
+                 run_metadata: Mapping[str, Any] | None = None, namespace: str = "/",
+                 observe: str = "all", compose: bool = False):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
+        if observe not in OBSERVE:
+            raise ValueError(f"observe must be one of {', '.join(OBSERVE)}, not {observe!r}")
+        if observe == "progress" and not record_bag:
+            raise ValueError("observe='progress' needs a recorder (record_bag): it keeps the series")
+        self.observe = observe
         self.param_files = [os.path.abspath(p) for p in param_files]
         self.overrides = dict(overrides or {})
         self.mode = mode
         self.namespace = normalize_namespace(namespace)
         self.domain_id = default_domain_id() if domain_id is None else int(domain_id)
         self.record_bag = record_bag
-        self.observers = (1 + (1 if record_bag else 0)) if observers is None else int(observers)
+        # The readers the nodes wait for beyond each other: the recorder, and this process's
+        # observer when it watches every topic (a progress observer is not waited for: it counts
+        # a publisher's samples by their sequence numbers, so the first ones it missed count too).
+        own = 1 if observe == "all" else 0
+        self.observers = (own + (1 if record_bag else 0)) if observers is None else int(observers)
         self.nodes = tuple(nodes)
+        # compose: the three nodes in one process (graph_container, see ros/container.py).
+        if compose and set(self.nodes) != set(NODES):
+            raise ValueError("compose runs all three nodes in one process; nodes must be all of them")
+        self.compose = bool(compose)
+        #: process name -> the graph nodes it runs
+        self.node_processes = ({CONTAINER: self.nodes} if self.compose else {n: (n,) for n in self.nodes})
         self.match_timeout = float(match_timeout)
         self.log_dir = log_dir or tempfile.mkdtemp(prefix="deadzone-graph-")
         os.makedirs(self.log_dir, exist_ok=True)
@@ -137,10 +163,7 @@ class Graph:
         cmd = [find_executable(node), "--ros-args"] + self.namespace_arguments()
         for path in self.param_files:
             cmd += ["--params-file", path]
-        sim = self.mode == "lockstep"
         node_params = {"mode": self.mode, "observers": self.observers, "match_timeout": self.match_timeout}
-        if node != "plant":
-            node_params["use_sim_time"] = sim
         for name, value in {**self.overrides, **node_params}.items():
             cmd += ["-p", f"{name}:={yaml_value(value)}"]
         return cmd
@@ -171,12 +194,13 @@ class Graph:
 
     def start(self) -> None:
         """Start the observer and the node processes, then wait until the graph is matched."""
-        self.observer = Observer(self.domain_id, self.mode, namespace=self.namespace)
+        self.observer = Observer(self.domain_id, self.mode, namespace=self.namespace,
+                                 topics=None if self.observe == "all" else PROGRESS_TOPICS)
         try:
             if self.record_bag:
                 self._spawn("recorder", self.recorder_command())
-            for node in self.nodes:
-                self._spawn(node, self.command(node))
+            for process in self.node_processes:
+                self._spawn(process, self.command(process))
             self.wait_until_matched()
         except BaseException:
             self.stop()
@@ -191,7 +215,7 @@ class Graph:
         path = os.path.join(self.log_dir, RECORDER_PROGRESS_FILE)
         deadline = time.monotonic() + timeout_s
         last, changed = None, time.monotonic()
-        target = dict(self.observer.counts)          # what was published by now (a running graph goes on)
+        target = self.published_counts()             # what was published by now (a running graph goes on)
         while time.monotonic() < deadline and self.processes["recorder"].poll() is None:
             try:
                 with open(path, encoding="utf-8") as fh:
@@ -207,9 +231,29 @@ class Graph:
             time.sleep(0.05)
         return False
 
+    def published_counts(self) -> dict[str, int]:
+        """Messages per topic the graph has published by now, as far as the observer knows: its
+        own counts; with ``observe='progress'`` the other topics from the step count (lockstep:
+        one per step plus the topic's extras once all N steps are done; a step in progress may
+        still lack its answers, so one less; real time: /measurement, which goes with /theta)."""
+        if self.observe == "all":
+            return dict(self.observer.counts)
+        counts = {topic: self.count(topic) for topic in self.observer.topics}
+        n = counts.get("/theta", 0)
+        if self.mode == "lockstep":
+            done = self.lockstep_done()
+            for topic in topics_for(self.mode):
+                if topic.name not in counts:
+                    counts[topic.name] = n + topic.per_step_extra if done else max(0, n - 1)
+        else:
+            counts["/measurement"] = max(0, n - 1)
+        return counts
+
     def restart(self, name: str, signum: int = signal.SIGKILL) -> None:
         """End node ``name`` with ``signum`` (a crash: SIGKILL by default) and start it again with
         the same command; its log goes on. What a robot's supervisor does."""
+        if self.compose and name != "recorder":
+            raise ValueError(f"cannot restart {name} alone: the graph runs composed in one process")
         proc = self.processes[name]
         if proc.poll() is None:
             try:
@@ -246,7 +290,16 @@ class Graph:
             codes = ", ".join(f"{n} exited {c}" for n, c in dead.items())
             raise GraphError(f"{codes}\n{self.log_tails(dead)}")
 
+    def process_of(self, node: str) -> subprocess.Popen | None:
+        """The process that runs graph node ``node`` (the container when composed)."""
+        for process, nodes in self.node_processes.items():
+            if node in nodes:
+                return self.processes.get(process)
+        return self.processes.get(node)
+
     def log_text(self, name: str) -> str:
+        if self.compose and name in self.nodes:
+            name = CONTAINER
         try:
             with open(os.path.join(self.log_dir, f"{name}.log"), encoding="utf-8", errors="replace") as fh:
                 return fh.read()
@@ -268,13 +321,20 @@ class Graph:
     # -- running -------------------------------------------------------------------------------
     def sim_time(self) -> float:
         """Simulated time reached: steps seen on /theta × Ts."""
-        return self.observer.count("/theta") * self.sample_time
+        return self.count("/theta") * self.sample_time
+
+    def count(self, topic: str) -> int:
+        """Messages of ``topic`` seen (``observe='all'``) or known published (``progress``)."""
+        if self.observe == "all":
+            return self.observer.count(topic)
+        return self.observer.published(topic)
 
     def lockstep_done(self) -> bool:
         """All N steps observed: θ, the seeker's answer to the last θ, and u(N), δ(N)."""
         steps = self.steps
-        return all(self.observer.count(topic.name) >= steps + topic.per_step_extra
-                   for topic in topics_for(self.mode) if topic.series)
+        watched = self.observer.topics
+        return all(self.count(topic.name) >= steps + topic.per_step_extra
+                   for topic in topics_for(self.mode) if topic.series and topic.name in watched)
 
     def run(self, sim_duration: float | None = None, wall_duration: float | None = None,
             until: Callable[[], bool] | None = None, timeout: float | None = None,
@@ -293,7 +353,7 @@ class Graph:
         if until is None:
             if sim_duration is not None:
                 target = int(round(sim_duration / self.sample_time))
-                until = lambda: self.observer.count("/theta") >= target  # noqa: E731
+                until = lambda: self.count("/theta") >= target  # noqa: E731
             elif wall_duration is not None:
                 until = lambda: time.monotonic() - start >= wall_duration  # noqa: E731
             elif self.mode == "lockstep":
@@ -309,7 +369,7 @@ class Graph:
             if until():
                 return "done"
             for name, proc in self.processes.items():
-                if name not in self.nodes and name not in told and proc.poll() is not None:
+                if name not in self.node_processes and name not in told and proc.poll() is not None:
                     told.add(name)
                     last = tail(self.log_text(name), 1).strip()
                     say(f"{name} exited {proc.returncode}, the graph goes on" + (f": {last}" if last else ""))
@@ -318,7 +378,8 @@ class Graph:
                 last_total, last_change = total, time.monotonic()
             elif self.mode == "lockstep" and time.monotonic() - last_change > stall_s:
                 return "stalled"
-            if "plant" in self.processes and self.processes["plant"].poll() is not None:
+            plant = self.process_of("plant")
+            if plant is not None and plant.poll() is not None:
                 time.sleep(0.3)    # let the last messages arrive
                 return "plant exited"
             now = time.monotonic()
@@ -348,8 +409,12 @@ class Graph:
         if self.observer:
             self.observer.close()
         wall = time.monotonic() - self._started_at if self._started_at else 0.0
+        exit_codes = {n: p.returncode for n, p in self.processes.items()}
+        if self.compose and CONTAINER in exit_codes:     # each node has its process's status
+            code = exit_codes.pop(CONTAINER)
+            exit_codes.update({n: code for n in self.nodes})
         self._result = GraphResult(
-            exit_codes={n: p.returncode for n, p in self.processes.items()},
-            logs={n: self.log_text(n) for n in self.processes}, killed=killed, observed=observed,
-            wall_time_s=wall, reports={n: r for n in self.processes if (r := self.report(n)) is not None})
+            exit_codes=exit_codes,
+            logs={n: self.log_text(n) for n in (*self.processes, *self.nodes)}, killed=killed, observed=observed,
+            wall_time_s=wall, reports={n: r for n in (*self.processes, *self.nodes) if (r := self.report(n)) is not None})
         return self._result

@@ -8,7 +8,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -65,7 +65,8 @@ class Observer:
     the graph it measures, so it must cost as little per message as possible.
     """
 
-    def __init__(self, domain_id: int, mode: str, qos_depth: int = 100000, namespace: str = "/"):
+    def __init__(self, domain_id: int, mode: str, qos_depth: int = 100000, namespace: str = "/",
+                 topics: Iterable[str] | None = None):
         # This process joins DDS too: loopback discovery before rclpy is first imported.
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         import rclpy
@@ -79,10 +80,16 @@ class Observer:
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=_no_signals())
         self.node = rclpy.create_node("graph_observer", context=self.context,
                                       start_parameter_services=False)
-        topics = topics_for(mode)
+        # Only the topics asked for (table names; default all): every reader costs each of its
+        # publishers one more delivery per message, so a progress display watches three topics
+        # and leaves the rest to the recorder.
+        wanted = None if topics is None else set(topics)
+        #: table name -> the name it has in this graph's namespace (the observer's keys stay table
+        #: names), for every topic of the graph (watched or not: matching checks them all)
+        self.resolved = {topic.name: resolve(topic.name, namespace) for topic in topics_for(mode)}
+        topics = tuple(t for t in topics_for(mode) if wanted is None or t.name in wanted)
+        self.topics = tuple(t.name for t in topics)
         self.namespace = namespace
-        #: table name -> the name it has in this graph's namespace (the observer's keys stay table names)
-        self.resolved = {topic.name: resolve(topic.name, namespace) for topic in topics}
         self.lock = threading.Lock()
         self.counts = {topic.name: 0 for topic in topics}
         self.times: dict[str, list[float]] = {topic.name: [] for topic in topics}
@@ -149,6 +156,12 @@ class Observer:
     def count(self, topic: str) -> int:
         return self.counts[topic]
 
+    def published(self, topic: str) -> int:
+        """How many messages ``topic``'s publisher has sent, as far as known here: its last
+        publication sequence number (1 for the first sample), so samples this observer missed
+        while it was still being discovered count too; never less than the messages received."""
+        return max(self.counts[topic], self.sequences[topic].last or 0)
+
     def drain(self, quiet_s: float = 0.25, timeout_s: float = 5.0) -> None:
         """Wait until no message arrived for ``quiet_s`` (at most ``timeout_s``): the samples
         already in the readers' queues are counted before a snapshot."""
@@ -163,7 +176,7 @@ class Observer:
             time.sleep(0.02)
 
     def latest(self, name: str) -> float | None:
-        values = self.values[name]
+        values = self.values.get(name)
         return values[-1] if values else None
 
     def missing_matches(self, expected: Mapping[str, tuple[str, tuple[str, ...]]]) -> list[str]:
