@@ -313,7 +313,9 @@ def _main(args, interrupts: _Interrupts) -> int:
         stopped = "tilt limit exceeded (plant exit status 3)"
     elif reason not in ("done",):
         stopped = reason
-    failed = {n: c for n, c in result.exit_codes.items() if c not in (0, None) and not (n == "plant" and c == 3)}
+    # 3 is the plant's tilt stop (composed, the whole container's status)
+    failed = {n: c for n, c in result.exit_codes.items()
+              if c not in (0, None) and not (c == 3 and (n == "plant" or graph.compose))}
     summary = run_summary(series, config, wall_time_s, stopped, mode=args.mode,
                           topics=topics, exit_codes=result.exit_codes,
                           log_dir=graph.log_dir, total_wall_time_s=round(wall, 3))
