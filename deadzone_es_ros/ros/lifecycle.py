@@ -195,6 +195,11 @@ def run_nodes(node_factories: Iterable[Callable[[], Node]], args=None, name: str
         else:
             status = 0        # a publish racing the signal-triggered shutdown: still a clean stop
     finally:
+        # A SIGINT wakes the executor (rclpy's handler shuts the context down) *and* trips Python's
+        # handler, which raises KeyboardInterrupt at some later bytecode — in finish() or teardown,
+        # where it killed the process by the signal (-2) with a traceback. Stopping is under way:
+        # from here on SIGINT is ignored (the stop deadline still bounds the exit).
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         for each in nodes:
             try:
                 each.finish()
