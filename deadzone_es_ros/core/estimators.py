@@ -29,7 +29,9 @@ class MovingSum:
     """Running sum of the last ``window`` values per batch row, O(1) per push.
 
     The sum is recomputed from the buffer each time the ring wraps, which bounds rounding
-    drift to one window's worth of additions.
+    drift to one window's worth of additions. The re-sum adds the buffer left to right
+    (``np.add.accumulate``, strictly sequential, not numpy's pairwise ``sum``), the order of
+    :func:`.kernels.moving_sum_push`.
     """
 
     def __init__(self, window: int, batch: int):
@@ -49,7 +51,7 @@ class MovingSum:
         i += 1
         if i == self.window:
             i = 0
-            self.total = self.buffer.sum(axis=1)
+            self.total = np.add.accumulate(self.buffer, axis=1)[:, -1]
         self.index = i
         return self.total
 

@@ -17,6 +17,9 @@ Which input u_f the filter is fed (``kalman_input``):
   the plant exactly, and the estimate stays consistent while the dead-zone is mis-compensated.
 * ``command`` — the controller's own output u = D̂_δ̂(v). Realistic when the actuator input
   is not measured; the dead-zone mismatch then also biases the estimate.
+
+Products with the gains are summed left to right (:func:`.plant.ordered_product`), the order of
+the compiled kernels (:mod:`.kernels`), so both give the same bits.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 
 from .dead_zone import dead_zone_inverse
 from .models import WheelModel
+from .plant import ordered_dot, ordered_product
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,8 @@ class LqgController:
         self.kalman_input = kalman_input
         self._At = design.A.T.copy()
         self._Ct = design.C.T.copy()
+        self._CtAt = np.concatenate([self._Ct, self._At], axis=1)   # C x̂ and A x̂ in one ordered product
+        self._p = self._Ct.shape[1]
         self._Lt = design.L.T.copy()
         self._Mt = design.M.T.copy()
         self._K = design.K.copy()
@@ -110,9 +116,9 @@ class LqgController:
         r¹(k) is the identification excitation (:mod:`.excitation`), added before the dead-zone
         inverse so that a matched compensator passes it to the plant unchanged (Fig B.1)."""
         if self.estimator_form == "current":
-            innovation = y - self.x_hat @ self._Ct
-            self.x_hat = self.x_hat + innovation @ self._Mt
-        v = -(self.x_hat @ self._K)
+            innovation = y - ordered_product(self.x_hat, self._Ct)
+            self.x_hat = self.x_hat + ordered_product(innovation, self._Mt)
+        v = -ordered_dot(self.x_hat, self._K)
         if self.excitation is not None:
             self.last_excitation = self.excitation.value(self._k)
             self._k += 1
@@ -124,9 +130,10 @@ class LqgController:
         u_f = u_applied if self.kalman_input == "applied" else u_command
         drive = u_f[:, None] * self._B
         if self.estimator_form == "predictive":
-            innovation = y - self.x_hat @ self._Ct
+            products = ordered_product(self.x_hat, self._CtAt)           # [C x̂ | A x̂]
+            innovation = y - products[:, :self._p]
             if self._D is not None:
                 innovation = innovation - u_f[:, None] * self._D
-            self.x_hat = self.x_hat @ self._At + drive + innovation @ self._Lt
+            self.x_hat = products[:, self._p:] + drive + ordered_product(innovation, self._Lt)
         else:
-            self.x_hat = self.x_hat @ self._At + drive
+            self.x_hat = ordered_product(self.x_hat, self._At) + drive

@@ -1,4 +1,9 @@
-"""The plant step: the discrete WHEEL model behind the true input dead-zone D_δ (Fig 2.5)."""
+"""The plant step: the discrete WHEEL model behind the true input dead-zone D_δ (Fig 2.5).
+
+Products with the model's matrices are summed in a fixed order (:func:`ordered_product`), the
+order of the compiled kernels (:mod:`.kernels`), so the nodes and the offline simulator agree
+bit for bit whichever of the two the simulator runs.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,38 @@ import numpy as np
 
 from .dead_zone import dead_zone
 from .models import WheelModel
+
+
+#: Up to this many rows the ordered products use one ``np.add.accumulate`` (fewest numpy calls);
+#: above, a loop over the m terms (contiguous rows). Both add the same terms in the same order.
+_FEW_ROWS = 8
+
+
+def ordered_product(x: np.ndarray, Mt: np.ndarray) -> np.ndarray:
+    """x @ Mt for x of shape (batch, m), Mt of shape (m, q), summed left to right:
+    out[b, i] = ((x[b, 0] Mt[0, i] + x[b, 1] Mt[1, i]) + …) + x[b, m−1] Mt[m−1, i].
+
+    A BLAS matmul leaves the summation order (and the use of FMA) to the library; here every
+    product is an elementwise (correctly rounded) numpy multiply and the sums are added strictly
+    in sequence (``np.add.accumulate`` is sequential by definition), exactly as
+    :func:`.kernels._row_product` does.
+    """
+    if x.shape[0] <= _FEW_ROWS:
+        return np.add.accumulate(x[:, :, None] * Mt, axis=1)[:, -1]
+    out = x[:, 0, None] * Mt[0]
+    for j in range(1, Mt.shape[0]):
+        out += x[:, j, None] * Mt[j]
+    return out
+
+
+def ordered_dot(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """x @ v for x of shape (batch, m), v of shape (m,), summed left to right (:func:`.kernels._dot`)."""
+    if x.shape[0] <= _FEW_ROWS:
+        return np.add.accumulate(x * v, axis=1)[:, -1]
+    out = x[:, 0] * v[0]
+    for j in range(1, v.shape[0]):
+        out += x[:, j] * v[j]
+    return out
 
 
 class WheelPlant:
@@ -27,6 +64,9 @@ class WheelPlant:
         self._B = model.B.copy()
         self._Ct = model.C.T.copy()
         self._D = model.D.copy() if model.has_feedthrough else None
+        # [Cᵀ | Aᵀ]: y and A x from one ordered product (its columns are independent sums).
+        self._CtAt = np.concatenate([self._Ct, self._At], axis=1)
+        self._p = self._Ct.shape[1]
         self._theta = model.theta_state
         self._x0 = np.asarray(model.initial_state, dtype=float)
         self.process_noise_std = process_noise_std
@@ -45,7 +85,7 @@ class WheelPlant:
 
     def measure(self) -> np.ndarray:
         """y(k) = C x(k) (+ sensor noise) before the input acts: for models without feedthrough."""
-        y = self.x @ self._Ct
+        y = ordered_product(self.x, self._Ct)
         if self.measurement_noise_std:
             y = y + self._rng.normal(0.0, self.measurement_noise_std, y.shape)
         return y
@@ -57,10 +97,11 @@ class WheelPlant:
         if self.process_noise_std:
             u_applied = u_applied + self._rng.normal(0.0, self.process_noise_std, u_applied.shape)
         theta = self.x[:, self._theta].copy()
-        y = self.x @ self._Ct
+        products = ordered_product(self.x, self._CtAt)          # [C x | A x]
+        y = products[:, :self._p]
         if self._D is not None:
             y = y + u_applied[:, None] * self._D
         if self.measurement_noise_std:
             y = y + self._rng.normal(0.0, self.measurement_noise_std, y.shape)
-        self.x = self.x @ self._At + u_applied[:, None] * self._B
+        self.x = products[:, self._p:] + u_applied[:, None] * self._B
         return u_applied, y, theta

@@ -1,9 +1,17 @@
 """Offline closed-loop simulator: plant → dead-zone → LQG → D̂_δ → extremum seeker.
 
-It steps exactly the objects the nodes wrap (:class:`WheelPlant`, :class:`LqgController`,
-:class:`ExtremumSeeker`) in the order the lockstep graph does, so a lockstep run of the
-graph reproduces these sequences bit for bit. :func:`simulate_batch` runs many
-configurations at once (rows of the same arrays) for parameter studies.
+It steps the objects the nodes wrap (:class:`WheelPlant`, :class:`LqgController`,
+:class:`ExtremumSeeker`) in the order the lockstep graph does (:func:`run_loop`, the *object
+path*), or — when the configuration allows it — the compiled scalar kernels of
+:mod:`.kernels` (:func:`run_compiled`, the *compiled path*), which perform the objects' float
+operations in the same order; either way a lockstep run of the graph reproduces these
+sequences bit for bit. :func:`simulate_batch` runs many configurations at once (rows of the
+same arrays) for parameter studies. ``SimulationResult.extra["path"]`` says which path ran.
+
+The compiled path covers the thesis loop: the ``mopp`` estimator (both ``mopp_fill``
+policies), both estimator forms and Kalman inputs, any actuator limit, any excitation r¹
+(precomputed from ``Excitation.value(k)``), without noise. Everything else (the other
+estimators, process or measurement noise, numba not installed) runs on the object path.
 
 Order of one step k::
 
@@ -23,6 +31,7 @@ import numpy as np
 
 from .config import ExperimentConfig
 from .errors import ConfigError
+from .estimators import MoppEstimator
 from .extremum_seeker import ExtremumSeeker
 from .lqg import LqgController
 from .loop import build_controller, build_plant, build_seeker
@@ -110,23 +119,118 @@ def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeke
     return out, steps, reason
 
 
-def simulate(config: ExperimentConfig) -> SimulationResult:
-    """One deterministic run of ``config.steps`` samples."""
+def compiled_unsupported(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeker) -> str | None:
+    """Why these step objects cannot run on the compiled path (None: they can)."""
+    from . import kernels
+
+    if not kernels.COMPILED:
+        return "numba is not available"
+    if type(plant) is not WheelPlant or type(controller) is not LqgController or type(seeker) is not ExtremumSeeker:
+        return "step objects of other classes"
+    if type(seeker.estimator) is not MoppEstimator:
+        return f"the {seeker.config.estimator!r} gradient estimator"
+    if plant.process_noise_std or plant.measurement_noise_std:
+        return "process or measurement noise"
+    if not seeker.enabled or seeker.refill or seeker._perturbation is not None or seeker._observe is not None:
+        return "a seeker state the kernels do not model"
+    if controller.design.C.shape[0] != plant.model.C.shape[0]:
+        return "controller and plant with different outputs"
+    return None
+
+
+# The kernels' arguments are always fresh, writable, C-contiguous float64 copies, so numba
+# compiles (or loads) exactly one specialisation (a read-only or strided view would be another).
+def _rows(value, batch: int) -> np.ndarray:
+    return np.array(np.broadcast_to(np.asarray(value, dtype=float), (batch,)), dtype=float, order="C")
+
+
+def _matrix(value) -> np.ndarray:
+    return np.array(value, dtype=float, order="C")
+
+
+def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeker, steps: int,
+                 tilt_limit: float = np.inf):
+    """:func:`run_loop` on the compiled kernels (:func:`.kernels.run_rows`), from the objects'
+    current state: same signals, same bits, same stop. The objects themselves are not advanced.
+    Only for objects :func:`compiled_unsupported` accepts."""
+    from . import kernels
+
+    batch = seeker.batch
+    p = plant.model.C.shape[0]
+    check_memory(steps, batch, p)
+    out = {name: np.zeros((batch, steps)) for name in SIGNALS}
+    out[OUTPUTS] = np.zeros((batch, steps, p))
+    model, design, config = plant.model, controller.design, seeker.config
+    mopp = seeker.estimator
+    excitation = controller.excitation
+    r1 = (np.array([excitation.value(controller._k + k) for k in range(steps)], dtype=float)
+          if excitation is not None else np.zeros(1))
+    cost, window = seeker._cost, mopp._window
+    seeker_f = np.ascontiguousarray(np.stack([
+        _rows(cost.total, batch), _rows(window.total, batch), _rows(seeker.delta_hat, batch),
+        _rows(seeker.delta, batch)], axis=1))
+    seeker_i = np.tile(np.array([seeker.k, cost.index, window.index], dtype=np.int64), (batch, 1))
+    done, stop = kernels.run_rows(
+        _matrix(model.A), _matrix(model.B), _matrix(model.C), _matrix(model.D), bool(model.has_feedthrough),
+        int(model.theta_state), _rows(plant.true_dead_zone, batch), float(plant.actuator_limit), _matrix(plant.x),
+        _matrix(design.A), _matrix(design.B), _matrix(design.C), _matrix(design.D), controller._D is not None,
+        _matrix(design.K), _matrix(design.L), _matrix(design.M), controller.estimator_form == "current",
+        controller.kalman_input == "applied", _matrix(controller.x_hat), r1, excitation is not None,
+        _matrix(mopp.dither._cosine), _rows(seeker.amplitude, batch), _rows(seeker.gain, batch), int(config.phase),
+        int(config.start_step), float(config.delta_hat_min), float(config.delta_hat_max),
+        config.mopp_fill == "continuous",
+        _matrix(cost.buffer), _matrix(window.buffer), seeker_f, seeker_i,
+        int(steps), float(tilt_limit),
+        out["theta"], out["u"], out["u_applied"], out["excitation"], out[OUTPUTS], out["delta"], out["delta_hat"],
+        out["cost"], out["gradient"])
+    if stop >= 0:
+        reason = f"|theta| exceeded the tilt limit {tilt_limit:g} rad at step {stop}"
+        return {name: arr[:, :done] for name, arr in out.items()}, done, reason
+    return out, steps, None
+
+
+def _run(plant, controller, seeker, steps: int, tilt_limit: float, path: str):
+    """Run on the requested path ("auto": compiled when supported); returns
+    (signals, steps done, stop reason, extra)."""
+    if path not in ("auto", "compiled", "objects"):
+        raise ValueError(f"path must be 'auto', 'compiled' or 'objects', not {path!r}")
+    why = compiled_unsupported(plant, controller, seeker) if path != "objects" else "requested"
+    if why is None:
+        return (*run_compiled(plant, controller, seeker, steps, tilt_limit), {"path": "compiled"})
+    if path == "compiled":
+        raise ConfigError(f"the compiled simulator cannot run this configuration: {why}")
+    return (*run_loop(plant, controller, seeker, steps, tilt_limit), {"path": "objects", "objects_reason": why})
+
+
+def simulate(config: ExperimentConfig, path: str = "auto") -> SimulationResult:
+    """One deterministic run of ``config.steps`` samples.
+
+    ``path``: "auto" (the compiled kernels when the configuration is supported, else the step
+    objects), "compiled" (a ConfigError if unsupported) or "objects" (what the nodes run).
+    The wall time excludes the kernels' one-off compilation (:func:`.kernels.warm_up`)."""
     plant, controller, seeker = build_loop(config)
+    _warm_up(plant, controller, seeker, path)
     start = time.perf_counter()
-    signals, steps, reason = run_loop(plant, controller, seeker, config.steps, config.plant.tilt_limit)
+    signals, steps, reason, extra = _run(plant, controller, seeker, config.steps, config.plant.tilt_limit, path)
     wall = time.perf_counter() - start
     signals = {name: arr[0] for name, arr in signals.items()}
-    return SimulationResult(config, np.arange(steps) * config.sample_time, signals, steps, wall, reason)
+    return SimulationResult(config, np.arange(steps) * config.sample_time, signals, steps, wall, reason, extra)
+
+
+def _warm_up(plant, controller, seeker, path: str) -> None:
+    if path != "objects" and compiled_unsupported(plant, controller, seeker) is None:
+        from . import kernels
+
+        kernels.warm_up()
 
 
 def simulate_batch(config: ExperimentConfig, gain=None, amplitude=None, delta_hat_initial=None,
-                   true_dead_zone=None) -> SimulationResult:
+                   true_dead_zone=None, path: str = "auto") -> SimulationResult:
     """Many runs at once: each of the given 1-D arrays sets one parameter per row.
 
     Arrays broadcast against each other; windows (N, L, φ), model and ES start are shared.
     Rows that exceed the tilt limit keep running (the batch is not stopped); check
-    ``np.abs(result['theta']).max(axis=1)``.
+    ``np.abs(result['theta']).max(axis=1)``. ``path`` as for :func:`simulate`.
     """
     arrays = [np.atleast_1d(np.asarray(a, float)) for a in (gain, amplitude, delta_hat_initial, true_dead_zone)
               if a is not None]
@@ -137,10 +241,11 @@ def simulate_batch(config: ExperimentConfig, gain=None, amplitude=None, delta_ha
 
     plant, controller, seeker = build_loop(config, batch, rows(gain), rows(amplitude),
                                                  rows(delta_hat_initial), rows(true_dead_zone))
+    _warm_up(plant, controller, seeker, path)
     start = time.perf_counter()
-    signals, steps, reason = run_loop(plant, controller, seeker, config.steps)
+    signals, steps, reason, extra = _run(plant, controller, seeker, config.steps, np.inf, path)
     wall = time.perf_counter() - start
-    return SimulationResult(config, np.arange(steps) * config.sample_time, signals, steps, wall, reason)
+    return SimulationResult(config, np.arange(steps) * config.sample_time, signals, steps, wall, reason, extra)
 
 
 def static_cost_map(config: ExperimentConfig, delta_hats, t_end: float = 100.0, settle_fraction: float = 0.5):
@@ -152,5 +257,5 @@ def static_cost_map(config: ExperimentConfig, delta_hats, t_end: float = 100.0, 
     return result["cost"][:, tail:].mean(axis=1)
 
 
-__all__ = ["SIGNALS", "OUTPUTS", "SimulationResult", "build_loop", "run_loop", "simulate", "simulate_batch",
-           "static_cost_map"]
+__all__ = ["SIGNALS", "OUTPUTS", "SimulationResult", "build_loop", "run_loop", "run_compiled",
+           "compiled_unsupported", "simulate", "simulate_batch", "static_cost_map"]
