@@ -36,6 +36,65 @@ def test_bad_values_and_paths_are_refused_before_anything_runs(args, words):
     _one_line_exit_2(_cli(*args), *words)
 
 
+@pytest.fixture
+def a_file(tmp_path):
+    """A plain file where a directory is expected."""
+    path = tmp_path / "a_file"
+    path.write_text("not a directory\n")
+    return path
+
+
+@pytest.mark.parametrize("args, words", [
+    # output paths: under a plain file, inside /proc, a directory where a file is expected
+    (("plot", FIXTURE, "--out", "{file}/run.png"), ("--out", "cannot create directory")),
+    (("plot", FIXTURE, "--out", "/proc/no/such/dir/run.png"), ("--out", "cannot create")),
+    (("plot", FIXTURE, "--out", "{tmp}"), ("--out", "is a directory")),
+    (("summarize", FIXTURE, "--json", "{file}/s.json"), ("--json", "cannot create directory")),
+    (("summarize", FIXTURE, "--json", "{tmp}"), ("--json", "is a directory")),
+    (("identify", FIXTURE, "--out", "{file}/m.yaml"), ("--out", "cannot create directory")),
+    (("identify", FIXTURE, "--out", "{tmp}/m.yaml", "--plot", "{file}/i.png"), ("--plot",)),
+    (("identify", FIXTURE, "--out", "{tmp}/m.yaml", "--json", "/proc/no/such/i.json"), ("--json",)),
+    (("study", "K", "--out", "{file}", "--t-end", "1"), ("--out", "cannot create directory")),
+    (("study", "K", "--out", "{file}/d", "--t-end", "1"), ("--out",)),
+    # numbers: NaN, negative, not a number
+    (("identify", FIXTURE, "--out", "{tmp}/m.yaml", "--order", "-1"), ("--order",)),
+    (("identify", FIXTURE, "--out", "{tmp}/m.yaml", "--horizon", "nan"), ("--horizon",)),
+    (("identify", FIXTURE, "--out", "{tmp}/m.yaml", "--validate", "nan"), ("--validate",)),
+    (("study", "K", "--out", "{tmp}/d", "--values", "a,b"), ("--values", "comma-separated numbers")),
+    (("study", "K", "--out", "{tmp}/d", "--values", "nan", "--t-end", "1"), ("--values", "nan")),
+    (("study", "K", "--out", "{tmp}/d", "--values", "-3", "--t-end", "1"), ("--values", "-3")),
+    (("study", "K", "--out", "{tmp}/d", "--t-end", "nan"), ("simulation.t_end",)),
+    (("replay", FIXTURE, "--start-offset", "nan"), ("--start-offset",)),
+    (("replay", FIXTURE, "--start-offset", "-1"), ("--start-offset",)),
+    (("replay", FIXTURE, "--wait-for-subscribers", "1", "--wait-timeout", "nan"), ("--wait-timeout",)),
+    (("replay", FIXTURE, "--wait-for-subscribers", "-1"), ("--wait-for-subscribers",)),
+    (("replay", FIXTURE, "--topics", "/gradient_typo"), ("/gradient_typo", "not in the bag")),
+    (("monitor", "hz", "/theta", "--duration", "nan"), ("--duration",)),
+    (("monitor", "hz", "/theta", "--duration", "-1"), ("--duration",)),
+    (("monitor", "hz", "/theta", "--window", "0"), ("--window",)),
+    (("monitor", "dashboard", "--refresh", "0"), ("--refresh",)),
+    (("monitor", "dashboard", "--refresh", "nan"), ("--refresh",)),
+    (("monitor", "echo", "/theta", "--count", "-1"), ("--count",)),
+    (("monitor", "list", "--wait", "nan"), ("--wait",)),
+    # missing files and files that are not what they should be
+    (("plot", "{tmp}/no_such_bag"), ("does not exist",)),
+    (("summarize", "{file}"), ("not a readable MCAP file",)),
+    (("replay", "{tmp}/no_such_bag"), ("does not exist",)),
+    (("identify", "{tmp}/no_such.csv", "--out", "{tmp}/m.yaml"), ("does not exist",)),
+    (("params", "--config", "{tmp}/no_such.yaml"), ("cannot read configuration",)),
+    (("params", "--config", "{tmp}"), ("cannot read configuration",)),
+    (("params", "--config", "{file}"), ("ros__parameters",)),
+    (("reproduce", "--config", "{tmp}/no_such.yaml"), ("cannot read configuration",)),
+    (("reproduce", "--clmoesp", "{file}"), ("ros__parameters",)),
+    # a namespace the bag's topics are not in
+    (("summarize", FIXTURE, "--namespace", "/robot9"), ("/robot9/theta", "--namespace")),
+    (("plot", FIXTURE, "--namespace", "/robot9", "--out", "{tmp}/p.png"), ("/robot9/theta",)),
+])
+def test_every_verb_refuses_bad_paths_and_values_in_one_line(args, words, tmp_path, a_file):
+    args = [a.format(tmp=tmp_path, file=a_file) for a in args]
+    _one_line_exit_2(_cli(*args, cwd=tmp_path), *words)
+
+
 def test_random_bytes_named_mcap_are_called_what_they_are(tmp_path):
     fake = tmp_path / "fake.mcap"
     fake.write_bytes(bytes(range(256)) * 20)

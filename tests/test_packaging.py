@@ -11,7 +11,8 @@ PythonBuildTask without --symlink-install) so that a failure shows which step br
 with PREFIX/lib/pythonX.Y/site-packages on PYTHONPATH, and check the layout `ros2 run` and
 `ros2 pkg` rely on. The pip tests install the same copy with pip, with no index and no build
 isolation (the pinned setuptools and wheel of .venv build it), and check that the console scripts
-land in bin/ despite setup.cfg. No network is used.
+land in bin/ despite setup.cfg, with a launcher for each in lib/deadzone_es_ros/ (setup.py's
+bdist_wheel/editable_wheel hook) so that `ros2 run` finds them too. No network is used.
 """
 
 import os
@@ -29,7 +30,9 @@ import deadzone_es_ros
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = "deadzone_es_ros"
-EXECUTABLES = ("plant", "controller", "extremum_seeker", "recorder", "deadzone-es")
+#: every console script of setup.py (the nodes, the CLI, and whatever else it declares)
+EXECUTABLES = tuple(re.findall(r'"([\w-]+) = deadzone_es_ros[\w.]*:\w+"', (ROOT / "setup.py").read_text()))
+NODES = ("plant", "controller", "extremum_seeker")
 PARAMETER_FILES = ("physical.yaml", "clmoesp.yaml")
 SOURCES = ("setup.py", "setup.cfg", "package.xml", "resource", "config", PACKAGE)
 PYTHON_LIB = Path(sysconfig.get_path("purelib", vars={"base": "", "platbase": ""}).lstrip(os.sep))
@@ -161,10 +164,68 @@ def test_colcon_install_makes_package_importable_from_install_prefix(colcon_pref
 
 
 @pytest.mark.parametrize("executable", EXECUTABLES)
-def test_pip_install_puts_console_script_in_bin_not_ros_lib_dir(pip_prefix, executable):
+def test_pip_install_puts_console_script_in_bin_and_a_launcher_where_ros2_run_looks(pip_prefix, executable):
     script = pip_prefix / "bin" / executable
     assert script.is_file() and os.access(script, os.X_OK)
-    assert not (pip_prefix / "lib" / PACKAGE).exists()
+    assert script.read_text().startswith(f"#!{sys.executable}")
+    launcher = pip_prefix / "lib" / PACKAGE / executable
+    assert launcher.is_file() and os.access(launcher, os.X_OK)
+    assert launcher.read_text().startswith("#!/bin/sh") and f"../../bin/{executable}" in launcher.read_text()
+
+
+def _pip_env(prefix):
+    """The environment of a shell where the pip-installed prefix is the Python path and the
+    ament prefix (what `source <ws>/install/setup.sh` or a venv's activation give)."""
+    return _clean_env(PYTHONPATH=str(prefix / PYTHON_LIB), AMENT_PREFIX_PATH=str(prefix),
+                      ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+def _ros2_pkg_executables(prefix):
+    """What `ros2 pkg executables deadzone_es_ros` lists (ros2pkg's get_executable_paths):
+    the executable files of <prefix>/lib/deadzone_es_ros/ of the prefix the ament index names."""
+    code = ("import os; from ament_index_python.packages import get_package_prefix; "
+            f"lib = os.path.join(get_package_prefix({PACKAGE!r}), 'lib', {PACKAGE!r}); "
+            "print(get_package_prefix(" + repr(PACKAGE) + ")); "
+            "[print(n) for n in sorted(os.listdir(lib)) if os.access(os.path.join(lib, n), os.X_OK)]")
+    lines = _run([sys.executable, "-c", code], cwd=prefix, env=_pip_env(prefix)).stdout.split()
+    return lines[0], lines[1:]
+
+
+def test_pip_install_lets_ros2_pkg_find_every_executable(pip_prefix):
+    found_prefix, executables = _ros2_pkg_executables(pip_prefix)
+    assert Path(found_prefix) == pip_prefix
+    assert executables == sorted(EXECUTABLES)
+
+
+@pytest.mark.parametrize("node", NODES)
+def test_pip_installed_launcher_runs_the_node_entry_point_help(pip_prefix, node):
+    """`ros2 run deadzone_es_ros NODE --help` after `pip install .`: the launcher in lib/ runs the
+    console script in bin/, which imports the prefix's copy and prints the node's parameters
+    (the entry points answer --help without rclpy)."""
+    launcher = pip_prefix / "lib" / PACKAGE / node
+    done = _run([str(launcher), "--help"], cwd=pip_prefix, env=_pip_env(pip_prefix))
+    assert done.stdout.startswith(f"usage: ros2 run {PACKAGE} {node}")
+    assert "sample_time = 0.01:" in done.stdout and "mode = \"lockstep\":" in done.stdout
+    where = _run([sys.executable, "-c", "import deadzone_es_ros; print(deadzone_es_ros.__file__)"],
+                 cwd=pip_prefix, env=_pip_env(pip_prefix)).stdout.strip()
+    assert Path(where).is_relative_to(pip_prefix / PYTHON_LIB)
+
+
+def test_pip_installed_launchers_of_the_recorder_and_the_cli_answer_help(pip_prefix):
+    env = _pip_env(pip_prefix)
+    recorder = _run([str(pip_prefix / "lib" / PACKAGE / "recorder"), "--help"], cwd=pip_prefix, env=env).stdout
+    assert "bag_path" in recorder
+    cli = _run([str(pip_prefix / "lib" / PACKAGE / "deadzone-es"), "--help"], cwd=pip_prefix, env=env).stdout
+    assert cli.startswith("usage: deadzone-es")
+
+
+def test_pip_installed_launcher_without_its_console_script_says_so_in_one_line(pip_prefix, tmp_path):
+    moved = tmp_path / "lib" / PACKAGE
+    moved.mkdir(parents=True)
+    shutil.copy2(pip_prefix / "lib" / PACKAGE / "plant", moved / "plant")
+    done = subprocess.run([str(moved / "plant"), "--help"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 127 and done.stdout == ""
+    assert len(done.stderr.splitlines()) == 1 and "console script" in done.stderr
 
 
 def test_pip_install_keeps_ament_resources_under_share(pip_prefix):
@@ -177,7 +238,7 @@ def test_setup_env_editable_install_puts_console_scripts_in_bin(source_copy, tmp
     """The editable install scripts/setup_env does (PEP 660) ignores setup.cfg's script dirs."""
     prefix = _pip_install(source_copy, tmp_path / "prefix", "--use-pep517", "-e", ".")
     assert sorted(path.name for path in (prefix / "bin").iterdir()) == sorted(EXECUTABLES)
-    assert not (prefix / "lib" / PACKAGE).exists()
+    assert not (prefix / "lib" / PACKAGE).exists()     # (setuptools 68's editable wheel has no data files)
 
 
 @pytest.mark.parametrize("executable", EXECUTABLES)
@@ -220,6 +281,10 @@ def _check_colcon_layout(prefix):
     installed = sorted(path.name for path in (prefix / "lib" / PACKAGE).iterdir())
     assert installed == sorted(EXECUTABLES)
     assert all(os.access(prefix / "lib" / PACKAGE / name, os.X_OK) for name in installed)
+    for name in installed:             # colcon's own console scripts, not the pip launchers
+        text = (prefix / "lib" / PACKAGE / name).read_text()
+        assert text.startswith("#!") and "python" in text.splitlines()[0] and "../../bin/" not in text, name
+    assert not (prefix / "bin").exists()
 
 
 def test_colcon_build_lets_ros2_run_find_and_start_the_cli(tmp_path):
@@ -227,11 +292,13 @@ def test_colcon_build_lets_ros2_run_find_and_start_the_cli(tmp_path):
     _check_colcon_layout(prefix)
     usage = _ros2_run(tmp_path, "deadzone-es", "--help").stdout
     assert usage.startswith("usage: deadzone-es")
+    assert _ros2_run(tmp_path, "plant", "--help").stdout.startswith(f"usage: ros2 run {PACKAGE} plant")
 
 
 def test_colcon_symlink_install_links_parameter_files_and_keeps_executables_in_lib(tmp_path):
     prefix = _colcon_build(tmp_path, "--symlink-install")
     _check_colcon_layout(prefix)
+    assert _ros2_run(tmp_path, "controller", "--help").stdout.startswith(f"usage: ros2 run {PACKAGE} controller")
     for name in PARAMETER_FILES:
         installed = prefix / "share" / PACKAGE / "config" / name
         assert installed.is_symlink()

@@ -15,7 +15,7 @@ reading the registry stays cheap.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -149,19 +149,41 @@ class ModelFamily:
     name: str
     build: Callable[[Mapping[str, Any]], WheelModel]
     description: str
+    #: parameters the model comes with ({dotted name: value}): they replace the table's defaults
+    #: whenever this model is the plant's (``plant.model``) and the user did not set them.
+    presets: Mapping[str, Any] = field(default_factory=dict)
 
 
 #: name -> family; the choices of ``plant.model`` and ``controller.design_model``.
 MODELS: dict[str, ModelFamily] = {}
 
 
-def register_model(name: str, build: Callable[[Mapping[str, Any]], WheelModel], description: str) -> None:
-    """Add a model family to the registry (its parameters go into the parameter table)."""
-    MODELS[name] = ModelFamily(name, build, description)
+def register_model(name: str, build: Callable[[Mapping[str, Any]], WheelModel], description: str,
+                   presets: Mapping[str, Any] | None = None) -> None:
+    """Add a model family to the registry (its parameters go into the parameter table).
+
+    ``presets`` are the values the model's experiment needs beyond the table's defaults (e.g. a
+    tilt limit for states that are not in radians); :func:`model_presets` hands them out."""
+    MODELS[name] = ModelFamily(name, build, description, dict(presets or {}))
+
+
+def model_presets(name: Any) -> dict[str, Any]:
+    """The parameter presets of model ``name`` (empty for an unknown name or a model without any).
+
+    :func:`~deadzone_es_ros.core.parameters.check_parameters` (every offline tool, the bag
+    reader) and the nodes' parameter declaration use them in place of the table's defaults for
+    every parameter the user did not set, so ``--model clmoesp``, ``--config clmoesp.yaml`` and
+    ``-p plant.model:=clmoesp`` give the same experiment."""
+    family = MODELS.get(name) if isinstance(name, str) else None
+    return dict(family.presets) if family is not None else {}
 
 
 register_model("physical", physical_model, "physical-equation model, Table 4.1, ZOH at Ts (§4.2.1, §4.3)")
-register_model("clmoesp", clmoesp_model, "5-state CL-MOESP identified model as printed (§4.2.2)")
+# The CL-MOESP experiment of §4.5: its identified states are not in radians (the start-up
+# transient of x5 reaches ~1.4, beyond the 1 rad tilt stop), and K = 3, the thesis's gain, does
+# not settle on this model while K = 1 converges (README table).
+register_model("clmoesp", clmoesp_model, "5-state CL-MOESP identified model as printed (§4.2.2)",
+               presets={"tilt_limit": 10.0, "extremum_seeker.gain": 1.0})
 register_model("identified", identified_model,
                "model identified from a recorded bag by deadzone-es identify (CL-MOESP, Appendix B)")
 

@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 
 from .errors import ConfigError
 from .estimators import ESTIMATORS
-from .models import MODELS
+from .models import MODELS, model_presets
 from .topology import MODES
 
 _INF = math.inf
@@ -102,6 +102,32 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "|u| [A] the actuator can apply (motor current limit): u beyond it is saturated; above the "
                   "thesis runs' peak of 6.8 A", 0.0, 1e6, True, nodes=_PLANT),
     ParameterSpec("simulation.t_end", "double", 1000.0, "length of a run [s]", 0.0, 1e7, True, nodes=_PLANT),
+    # -- real-time measures of the node processes (mode realtime; ros/realtime.py) ---------------
+    ParameterSpec("realtime.priority", "integer", 0,
+                  "real time: SCHED_FIFO priority (1-99) of every thread of the node process, where the OS "
+                  "permits (root, CAP_SYS_NICE or an rtprio limit; refused = normal priority, logged); 0 = "
+                  "normal scheduling (the default: a robot deployment opts in)", 0, 99, nodes=_ALL),
+    ParameterSpec("realtime.cpu", "integer", -1,
+                  "real time: pin the node process to this CPU (sched_setaffinity), where permitted; -1 = any "
+                  "CPU (the default)", -1, 4095, nodes=_ALL),
+    ParameterSpec("realtime.lock_memory", "bool", False,
+                  "real time: mlockall(current and future) so the loop never waits on a page fault, where "
+                  "permitted (CAP_IPC_LOCK or a memlock limit); false = off (the default)", nodes=_ALL),
+    ParameterSpec("realtime.gc", "string", "freeze",
+                  "real time: garbage collector: freeze = gc.freeze() after start-up (start-up objects are "
+                  "never scanned again) and, in the plant, automatic collection off with a collection after "
+                  "each step, long before the next deadline; default = Python's collector untouched",
+                  choices=("freeze", "default"), nodes=_ALL),
+    ParameterSpec("realtime.switch_interval", "double", 0.0001,
+                  "real time: GIL switch interval [s] (sys.setswitchinterval): how long a thread holding the "
+                  "GIL keeps a waiting one (the plant's loop, the executor) waiting; Python's 0.005 alone "
+                  "breaks a 0.5 ms timing; 0 = leave Python's default", 0.0, 0.1, nodes=_ALL),
+    ParameterSpec("realtime.wake_margin", "double", 0.0,
+                  "real time: the plant's loop sleeps (clock_nanosleep, absolute deadlines t0 + k Ts) until "
+                  "this long [s] before each deadline and waits out the rest awake, so a late wake-up of the "
+                  "OS does not delay the step; for SCHED_FIFO (realtime.priority > 0), e.g. 0.0003; at normal "
+                  "priority a busy wait gets the thread preempted on a loaded host, hence 0 = sleep to the "
+                  "deadline (the default)", 0.0, 0.01, nodes=_PLANT),
     # -- the physical model, Table 4.1 (E in the Appendix D form) -----------------------------
     _physical("M", 0.071, "wheel mass M [kg]"),
     _physical("m", 0.5392, "body mass m [kg]"),
@@ -155,6 +181,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("controller.kalman_input", "string", "applied",
                   "input fed to the Kalman filter: applied = D_delta(u) the plant received, command = u",
                   choices=("applied", "command"), nodes=_CTRL),
+    ParameterSpec("controller.measurement_limit", "double", 1000.0,
+                  "|y| beyond this (any entry of /measurement: the outputs and u_applied) is not physically "
+                  "plausible: the sample is rejected like a non-finite one (counted; the filter update is "
+                  "skipped); the thesis runs stay below 5", 0.0, 1e12, True, nodes=_CTRL),
     # -- identification: the excitation r1 the controller adds (Appendix B, core/excitation.py) --
     ParameterSpec("excitation.kind", "string", "none",
                   "excitation r1 added to the LQG output before the dead-zone inverse: none, prbs or multisine",
@@ -352,12 +382,15 @@ def check_value(spec: ParameterSpec, value: Any) -> Any:
 
 def check_parameters(params: Mapping[str, Any], fill_defaults: bool = True) -> dict[str, Any]:
     """Check a flat ``{name: value}`` map: old names renamed, unknown names refused, each value
-    type- and range-checked; missing parameters take their default (``fill_defaults``)."""
+    type- and range-checked; missing parameters take their default (``fill_defaults``): the
+    presets of the chosen ``plant.model`` (core.models.model_presets), else the table's."""
     params = canonical_names(params)
     for name in params:
         if name not in SPECS:
             raise ConfigError(f"parameter '{name}' is unknown{did_you_mean(name)}")
     values = defaults() if fill_defaults else {}
+    if fill_defaults:
+        values.update(model_presets(params.get("plant.model", SPECS["plant.model"].default)))
     for name, value in params.items():
         values[name] = check_value(SPECS[name], value)
     return values

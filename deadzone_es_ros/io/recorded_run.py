@@ -62,13 +62,15 @@ def recorded_wall_time_s(reader: BagReader) -> float | None:
     return (last - first) / 1e9 if first is not None and last is not None else None
 
 
-def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
+def load_recorded_run(path: str | os.PathLike, namespace: str | None = None) -> RecordedRun:
     """Read a bag's loop signals and the configuration it was recorded with.
 
     The configuration (sample time, cost window N, ES start step, model, true dead-zone, …)
     is ``build_config`` of the ``deadzone_es_ros.run`` record's ``parameters``. The series are
     cut to the shortest required one, so a truncated bag gives its readable prefix
     (``truncation`` says so); /u or /delta, when shorter or not recorded, are NaN-padded.
+    The topics are read in ``namespace`` (/robot1: /robot1/theta …); None: the namespace the
+    run metadata records (the graph's, ``deadzone-es run --namespace``), else the root.
     """
     import numpy as np
 
@@ -80,7 +82,8 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
     run = reader.run_metadata()
     if reader.truncation is not None and not reader.topics():
         raise BagError(f"'{reader.path}' is not a readable MCAP file: {reader.truncation.reason}")
-    namespace = (run or {}).get("namespace") or "/"       # a graph recorded in /robot1: /robot1/theta
+    if namespace is None:                                 # a graph recorded in /robot1: /robot1/theta
+        namespace = (run or {}).get("namespace") or "/"
     names = {name: resolve(topic, namespace) for name, topic in RUN_SIGNAL_TOPICS.items()}
     series = read_float_series(reader, names.values())
     truncation = reader.truncation
@@ -94,8 +97,10 @@ def load_recorded_run(path: str | os.PathLike) -> RecordedRun:
         raise BagError(f"bag '{reader.path}': the run metadata's parameters are invalid: {exc}") from None
     theta_topic = names["theta"]
     if not series[theta_topic]:
+        recorded = sorted(name for name, info in reader.topics().items() if info.count)
         raise BagError(f"bag '{reader.path}' has no {theta_topic} samples"
-                       + (f" ({truncation})" if truncation else ""))
+                       + (f" ({truncation})" if truncation else "")
+                       + (f"; it has {', '.join(recorded)} (give --namespace?)" if recorded else ""))
     steps = min(len(series[names[name]]) for name in REQUIRED_SERIES)
     signals = {}
     for name, topic in names.items():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 
 class SequenceTracker:
@@ -53,6 +54,17 @@ class SequenceCheck(SequenceTracker):
         return self.count - 1
 
 
+def within(limit: float):
+    """A ``valid`` test for :class:`NanGuard`: finite and ``|v| <= limit`` (a physically plausible
+    bound; beyond it a sample is rejected like a non-finite one)."""
+    limit = float(limit)
+
+    def valid(value: float) -> bool:
+        return math.isfinite(value) and abs(value) <= limit
+
+    return valid
+
+
 class NanGuard:
     """Rejects non-finite samples (or those ``valid`` refuses, e.g. beyond a plausible bound);
     logs once per burst of bad samples and counts them all."""
@@ -90,10 +102,13 @@ class InputGate:
       are named in the log, once. "Live" is read from the sequence numbers: a publisher that
       restarted begins a new sequence and the old one never continues, while two publishers
       interleave theirs. So a crashed publisher that discovery still counts (until its lease
-      expires) does not keep its restarted successor out.
+      expires) does not keep its restarted successor out. The number where the previous
+      sequence stopped is forgotten once it has been silent ``forget_s``: a successor whose
+      numbers pass it later is no second publisher.
     """
 
-    def __init__(self, node, topic: str, lockstep: bool, hold: str):
+    def __init__(self, node, topic: str, lockstep: bool, hold: str, forget_s: float = 5.0,
+                 clock=time.monotonic):
         self._node = node
         self.topic = topic
         self.lockstep = lockstep
@@ -101,8 +116,12 @@ class InputGate:
         self.subscription = None       # set once the node created it
         self.refused = 0
         self.conflict = False
+        self.forget_s = forget_s
+        self._clock = clock
         self._last: int | None = None
+        self._last_at = 0.0                        # when the current sequence was last heard of
         self._switched_from: int | None = None     # where the previous sequence stopped
+        self._switched_at = 0.0                    # when the previous sequence was last heard of
 
     def admit(self, info) -> bool:
         if self.lockstep:
@@ -116,20 +135,25 @@ class InputGate:
             return True
         publishers = self.subscription.get_publisher_count() if self.subscription is not None else 1
         sequence = sequence_number(info)
+        now = self._clock()
+        if self._switched_from is not None and now - self._switched_at > self.forget_s:
+            self._switched_from = None             # the previous sequence ended long ago
         if publishers <= 1:
             if self.conflict:
                 self.conflict = False
                 self._node.get_logger().warning(f"{self.topic}: one publisher again; input accepted")
-            self._last, self._switched_from = sequence, None
+            self._last, self._last_at, self._switched_from = sequence, now, None
             return True
         if not self.conflict and sequence:
             if self._last is None or sequence > self._last:
                 interleaved = self._switched_from is not None and sequence == self._switched_from + 1
                 if not interleaved:
                     self._last = sequence
+                    self._last_at = now
                     return True
             else:                              # a new sequence: a restarted publisher, or a second one
-                self._switched_from, self._last = self._last, sequence
+                self._switched_from, self._switched_at = self._last, self._last_at
+                self._last, self._last_at = sequence, now
                 return True
         if not self.conflict:
             self.conflict = True

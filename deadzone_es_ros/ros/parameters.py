@@ -10,6 +10,7 @@ that no node knows (a typo in ``-p`` or a parameter file), and returns the typed
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -19,6 +20,7 @@ from rclpy.parameter import Parameter
 
 from ..core.config import ExperimentConfig, build_config
 from ..core.errors import ConfigError
+from ..core.models import model_presets
 from ..core.parameters import RENAMED, SPECS, ParameterSpec, check_value, did_you_mean, specs_for
 
 _TYPES = {"bool": Parameter.Type.BOOL, "double": Parameter.Type.DOUBLE, "integer": Parameter.Type.INTEGER,
@@ -83,7 +85,13 @@ def declare_node_parameters(node: Node, node_kind: str) -> ExperimentConfig:
     for old, new in RENAMED.items():       # an old parameter file: take the value under its new name
         if old in overrides and new not in overrides:
             overrides[new] = overrides[old]
-    specs = specs_for(node_kind)
+    # The model's presets replace the table's defaults (a parameter the node is given wins), as in
+    # check_parameters offline: `-p plant.model:=clmoesp` alone gives the clmoesp experiment. The
+    # seeker does not declare plant.model but reads it from the same parameter file / overrides.
+    model = overrides["plant.model"].value if "plant.model" in overrides else SPECS["plant.model"].default
+    presets = model_presets(model)
+    specs = tuple(replace(spec, default=presets[spec.name]) if spec.name in presets else spec
+                  for spec in specs_for(node_kind))
     for spec in specs:
         values[spec.name] = _declare(node, spec)
     checked = {spec.name: spec for spec in specs}

@@ -67,6 +67,23 @@ def check_output(path: str | None, what: str, directory: bool = False) -> None:
         raise CliError(f"{what} '{path}': directory '{target}' is not writable")
 
 
+def check_number(value, flag: str, minimum: float | None = None, exclusive: bool = False,
+                 integer: bool = False):
+    """One line (CliError) unless ``value`` (None: not given) is a finite number >= ``minimum``
+    (> with ``exclusive``)."""
+    import math
+
+    if value is None:
+        return value
+    from ..errors import CliError
+
+    relation = ">" if exclusive else ">="
+    bound = "" if minimum is None else f" {relation} {minimum:g}"
+    if not math.isfinite(value) or (minimum is not None and (value < minimum or (exclusive and value == minimum))):
+        raise CliError(f"{flag} must be a finite {'integer' if integer else 'number'}{bound}, got {value:g}")
+    return value
+
+
 def write_json(path: str | None, payload: dict) -> None:
     if not path:
         return
@@ -81,8 +98,38 @@ def write_json(path: str | None, payload: dict) -> None:
         raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None
 
 
-def load_run(bag: str, verb: str):
-    """The recorded run of ``bag`` (:func:`~deadzone_es_ros.io.recorded_run.load_recorded_run`);
+def add_namespace_argument(parser, default_help: str) -> None:
+    """``--namespace NS``: the graph's ROS namespace (topic names resolve through core.topology)."""
+    parser.add_argument("--namespace", metavar="NS", default=None,
+                        help="ROS namespace of the graph (/robot1: /robot1/theta …; /clock stays global); "
+                             + default_help)
+
+
+def table_topic(name: str, namespace: str = "/"):
+    """The topology table's row for ``name`` as it appears in ``namespace`` (``/robot1/theta``
+    in /robot1, ``/theta`` in the root, ``/clock`` anywhere); None for another topic."""
+    from ...core.topology import TOPICS, resolve
+
+    for topic in TOPICS:
+        if resolve(topic.name, namespace) == name:
+            return topic
+    return None
+
+
+def resolve_user_topic(name: str, namespace: str = "/") -> str:
+    """A topic name typed by the user, in ``namespace``: relative names (``theta``) and the
+    table's root names (``/theta``) resolve into it (core.topology.resolve), other absolute
+    names (``/robot2/theta``, ``/rosout``) stay as given."""
+    from ...core.topology import BY_NAME, resolve
+
+    if name in BY_NAME or not name.startswith("/"):
+        return resolve(name, namespace)
+    return name
+
+
+def load_run(bag: str, verb: str, namespace: str | None = None):
+    """The recorded run of ``bag`` (:func:`~deadzone_es_ros.io.recorded_run.load_recorded_run`,
+    its topics in ``namespace``, default the one the bag records);
     a bag that cannot be read is one line (CliError), what the reader worked around a warning."""
     import sys
 
@@ -91,7 +138,7 @@ def load_run(bag: str, verb: str):
     from ..errors import CliError
 
     try:
-        run = load_recorded_run(bag)
+        run = load_recorded_run(bag, namespace=namespace)
     except BagError as exc:
         raise CliError(str(exc)) from None
     if run.warning:

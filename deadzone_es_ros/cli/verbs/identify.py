@@ -201,8 +201,14 @@ def main(args) -> int:
 
     from ...core.identification import (IdentificationError, cl_moesp, match_eigenvalues, po_moesp, vaf,
                                         windowed_simulation)
-    from ._common import write_json
+    from ._common import check_number, check_output, write_json
 
+    check_output(args.out, "--out")                  # every output path before the work
+    check_output(args.plot, "--plot")
+    check_output(args.json, "--json")
+    check_number(args.order, "--order", 1, integer=True)
+    check_number(args.block_rows, "--block-rows", 1, integer=True)
+    check_number(args.horizon, "--horizon", 0.0, exclusive=True)
     if not 0.0 <= args.validate < 1.0:
         raise CliError(f"--validate {args.validate}: must be in [0, 1)")
     if not os.path.exists(args.bag):
@@ -233,10 +239,11 @@ def main(args) -> int:
     eig = model.eigenvalues
     true_model = _true_model(params, args.config, ts)
 
-    directory = os.path.dirname(os.path.abspath(args.out))
-    os.makedirs(directory, exist_ok=True)
-    with open(args.out, "w", encoding="utf-8") as handle:
-        handle.write(overlay_text(model, args.bag, ts))
+    try:
+        with open(args.out, "w", encoding="utf-8") as handle:
+            handle.write(overlay_text(model, args.bag, ts))
+    except OSError as exc:
+        raise CliError(f"cannot write --out '{args.out}': {exc.strerror or exc}") from None
 
     shown = model.singular_values[:min(len(model.singular_values), 2 * args.order + 2)]
     print(f"{model.method}: {split} samples for identification ({model.columns} columns, k = {model.block_rows}), "

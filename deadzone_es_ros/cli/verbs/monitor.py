@@ -21,9 +21,10 @@ from collections import deque
 
 from dataclasses import replace
 
-from ...core.topology import BY_NAME, DATA_QOS, TOPICS
+from ...core.topology import DATA_QOS, TOPICS, resolve
 from ...io.cdr import cdr_float64, clock_stamp_ns
 from ..errors import CliError
+from ._common import add_namespace_argument, check_number, resolve_user_topic, table_topic
 
 HELP = "list / hz / echo / dashboard for a running graph (no ros2 CLI needed)"
 
@@ -55,6 +56,9 @@ def add_arguments(parser) -> None:
     p_dash = sub.add_parser("dashboard", help="live view of θ, u, δ̂, J and topic rates")
     p_dash.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p_dash.add_argument("--refresh", type=float, default=0.5, metavar="S", help="redraw period (default 0.5 s)")
+    for sub_parser in (p_list, p_hz, p_echo, p_dash):
+        add_namespace_argument(sub_parser, "topics given as 'theta' or as the table's '/theta' resolve into it "
+                                           "(list: only the namespace's topics and /clock); default /")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -127,18 +131,26 @@ def _message_class(type_name: str):
         raise CliError(str(exc)) from None
 
 
-def _monitor_qos(topic: str):
+def _namespace(args) -> str:
+    from ...core.topology import normalize_namespace
+
+    return normalize_namespace(getattr(args, "namespace", None) or "/")
+
+
+def _monitor_qos(topic: str, namespace: str = "/"):
     """The topic's graph QoS (the table's; a data topic's for others), made best effort."""
     from ...ros.qos import qos_profile
 
-    spec = BY_NAME[topic].qos if topic in BY_NAME else DATA_QOS
+    row = table_topic(topic, namespace)
+    spec = row.qos if row is not None else DATA_QOS
     return qos_profile(replace(spec, reliability="best_effort"))
 
 
-def _topic_type(node, topic: str) -> str:
+def _topic_type(node, topic: str, namespace: str = "/") -> str:
     """The topic's type: from the graph table, else discovered (deadline DISCOVERY_WAIT_S)."""
-    if topic in BY_NAME:
-        return BY_NAME[topic].type
+    row = table_topic(topic, namespace)
+    if row is not None:
+        return row.type
     deadline = time.monotonic() + DISCOVERY_WAIT_S
     while time.monotonic() < deadline:
         for name, types in node.get_topic_names_and_types():
@@ -178,7 +190,10 @@ def run_list(args) -> int:
         while time.monotonic() < deadline and rclpy.ok(context=node.context):
             time.sleep(0.05)
         rows = []
+        namespace = _namespace(args)
         for name, types in sorted(node.get_topic_names_and_types()):
+            if namespace != "/" and not (name.startswith(namespace + "/") or name == CLOCK_TOPIC.name):
+                continue
             pubs = node.count_publishers(name)
             subs = node.count_subscribers(name)
             rows.append((name, ", ".join(types), pubs, subs))
@@ -205,9 +220,11 @@ class _SimClock:
 def run_hz(args) -> int:
     if args.window < 1:
         raise CliError(f"--window must be >= 1, got {args.window}")
+    namespace = _namespace(args)
+    topics = [resolve_user_topic(topic, namespace) for topic in args.topics]
     rclpy, node = _start("monitor_hz")
     try:
-        windows = {topic: RateWindow(args.window) for topic in args.topics}
+        windows = {topic: RateWindow(args.window) for topic in topics}
         sim = _SimClock()
         if args.use_sim_time:
             node.create_subscription(_message_class(CLOCK_TOPIC.type), CLOCK_TOPIC.name, sim.on_clock,
@@ -216,14 +233,14 @@ def run_hz(args) -> int:
         def stamp() -> float | None:
             return sim.now if args.use_sim_time else time.monotonic()
 
-        for topic in args.topics:
+        for topic in topics:
             def callback(_data, topic=topic):
                 t = stamp()
                 if t is not None:
                     windows[topic].add(t)
-            node.create_subscription(_message_class(_topic_type(node, topic)), topic, callback, _monitor_qos(topic),
-                                     raw=True)
-        seen = {topic: 0 for topic in args.topics}
+            node.create_subscription(_message_class(_topic_type(node, topic, namespace)), topic, callback,
+                                     _monitor_qos(topic, namespace), raw=True)
+        seen = {topic: 0 for topic in topics}
 
         def report():
             for topic, window in windows.items():
@@ -249,8 +266,10 @@ def run_echo(args) -> int:
             received[0] += 1
             print(format_message(msg) + "\n---", flush=True)
 
-        node.create_subscription(_message_class(_topic_type(node, args.topic)), args.topic, callback,
-                                 _monitor_qos(args.topic))
+        namespace = _namespace(args)
+        topic = resolve_user_topic(args.topic, namespace)
+        node.create_subscription(_message_class(_topic_type(node, topic, namespace)), topic, callback,
+                                 _monitor_qos(topic, namespace))
         stop_at = time.monotonic() + args.duration if args.duration else None
         _spin_until(rclpy, node, stop_at, lambda: not (limit is not None and received[0] >= limit), 0.05)
     finally:
@@ -284,6 +303,7 @@ def run_dashboard(args) -> int:
         windows = {topic.name: RateWindow(200) for topic in TOPICS}
         latest: dict[str, float] = {}
         sim = [None]
+        namespace = _namespace(args)
         for topic in TOPICS:
             def callback(data, topic=topic):
                 windows[topic.name].add(time.monotonic())
@@ -291,7 +311,8 @@ def run_dashboard(args) -> int:
                     sim[0] = clock_stamp_ns(data) * 1e-9
                 elif topic.series:                         # a Float64 series topic
                     latest[topic.name] = cdr_float64(data)
-            node.create_subscription(_message_class(topic.type), topic.name, callback, _monitor_qos(topic.name),
+            full = resolve(topic.name, namespace)
+            node.create_subscription(_message_class(topic.type), full, callback, _monitor_qos(full, namespace),
                                      raw=True)
         start = time.monotonic()
         tty = sys.stdout.isatty()
@@ -308,5 +329,15 @@ def run_dashboard(args) -> int:
     return 0
 
 
+def check_arguments(args) -> None:
+    """Every number the monitor is given: one line and exit 2 before rclpy starts."""
+    check_number(getattr(args, "duration", None), "--duration", 0.0, exclusive=True)
+    check_number(getattr(args, "wait", None), "--wait", 0.0)
+    check_number(getattr(args, "refresh", None), "--refresh", 0.0, exclusive=True)
+    check_number(getattr(args, "count", None), "--count", 1, integer=True)
+    check_number(getattr(args, "window", None), "--window", 1, integer=True)
+
+
 def main(args) -> int:
+    check_arguments(args)
     return {"list": run_list, "hz": run_hz, "echo": run_echo, "dashboard": run_dashboard}[args.monitor_command](args)

@@ -10,21 +10,22 @@ import sys
 
 from ...io.plotting import plot_run
 from ..errors import CliError
-from ._common import load_run
+from ._common import add_namespace_argument, check_output, load_run
 
 HELP = "draw Fig 4.5-style panels from a bag"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("bag", metavar="BAG", help="bag directory (or its .mcap file)")
+    add_namespace_argument(parser, "default: the one the bag's run metadata records, else /")
     parser.add_argument("--out", metavar="PNG", help="output image (default: <bag>.png next to the bag)")
 
 
 def main(args) -> int:
-    run = load_run(args.bag, "plot")
+    check_output(args.out, "--out")                  # before the bag is read: one line, exit 2
+    run = load_run(args.bag, "plot", namespace=args.namespace)
     out = args.out or os.path.normpath(str(run.bag)).removesuffix(".mcap") + ".png"
-    directory = os.path.dirname(os.path.abspath(out))
-    os.makedirs(directory, exist_ok=True)
+    check_output(out, "--out")
     es_start = run.es_start_step * run.sample_time if run.es_start_step >= 0 else None
     title = f"{run.model} model, {run.mode or '?'} run, true δ = {run.true_dead_zone:g}"
     if run.truncation:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from ...core.topology import BY_NAME, DATA_QOS, PLANT_OUTPUT_TOPICS, QosSpec
 from ...io.bag import BagError, BagReader
 from ..errors import CliError
+from ._common import add_namespace_argument, check_number, resolve_user_topic, table_topic
 from .monitor import CLOCK_TOPIC, ensure_localhost_discovery
 
 HELP = "republish a recorded bag with its original timing"
@@ -46,6 +47,32 @@ def add_arguments(parser) -> None:
                         help="before playing, wait (up to --wait-timeout) until every replayed topic "
                              f"has N subscribers ({CLOCK} only with --clock)")
     parser.add_argument("--wait-timeout", type=float, default=15.0, metavar="S", help="see --wait-for-subscribers")
+    add_namespace_argument(parser, "the graph topics of the bag are played under it (a bag of /robot1 "
+                                   "replayed with --namespace /robot2 publishes /robot2/theta …); default: the "
+                                   "namespace the bag's run metadata records, else /")
+
+
+def bag_namespace(reader: BagReader) -> str:
+    """The namespace the bag's graph ran in (its ``deadzone_es_ros.run`` record), else /."""
+    from ...core.topology import normalize_namespace
+
+    try:
+        run = reader.run_metadata() or {}
+    except BagError:
+        run = {}
+    return normalize_namespace(run.get("namespace") or "/") if isinstance(run, dict) else "/"
+
+
+def remap_topics(recorded, recorded_ns: str, namespace: str) -> dict[str, str]:
+    """{recorded name: name to publish on}: the graph topics of ``recorded_ns`` move into
+    ``namespace`` (core.topology.resolve; /clock stays global), other topics keep their name."""
+    from ...core.topology import resolve
+
+    out = {}
+    for name in recorded:
+        row = table_topic(name, recorded_ns)
+        out[name] = resolve(row.name, namespace) if row is not None else name
+    return out
 
 
 def qos_spec_from_profiles(profiles, topic: str) -> QosSpec:
@@ -68,15 +95,19 @@ def qos_from_profiles(profiles, topic: str):
     return qos_profile(qos_spec_from_profiles(profiles, topic))
 
 
-def select_topics(args, available) -> list[str]:
+def select_topics(args, available, recorded_ns: str = "/") -> list[str]:
+    """The recorded topics to play. ``--topics`` names are recorded names, or table names
+    (``/theta``, ``theta``) resolved in the bag's namespace ``recorded_ns``."""
     topics = list(available)
     if args.plant_outputs_only:
-        topics = [t for t in topics if t in PLANT_OUTPUT_TOPICS]
+        topics = [t for t in topics if (row := table_topic(t, recorded_ns)) is not None
+                  and row.name in PLANT_OUTPUT_TOPICS]
     if args.topics:
-        missing = [t for t in args.topics if t not in available]
+        wanted = {t if t in available else resolve_user_topic(t, recorded_ns) for t in args.topics}
+        missing = [t for t in args.topics if t not in available and resolve_user_topic(t, recorded_ns) not in available]
         if missing:
             raise CliError(f"topic(s) {', '.join(missing)} not in the bag (it has {', '.join(available)})")
-        topics = [t for t in topics if t in args.topics]
+        topics = [t for t in topics if t in wanted]
     if args.clock and CLOCK not in topics:
         topics.append(CLOCK)
     if not topics:
@@ -133,8 +164,9 @@ def _sleep_until(target: float, context) -> bool:
 def main(args) -> int:
     if not (args.rate > 0 and math.isfinite(args.rate)):         # NaN fails both
         raise CliError(f"--rate must be a finite number > 0, got {args.rate:g}")
-    if args.start_offset < 0:
-        raise CliError(f"--start-offset must be >= 0, got {args.start_offset:g}")
+    check_number(args.start_offset, "--start-offset", 0.0)
+    check_number(args.wait_timeout, "--wait-timeout", 0.0)
+    check_number(args.wait_for_subscribers, "--wait-for-subscribers", 0, integer=True)
     try:
         reader = BagReader(args.bag)
         info = reader.topics()
@@ -145,7 +177,8 @@ def main(args) -> int:
     if not info:
         raise CliError(f"'{args.bag}' holds no readable topic"
                        + (f": {reader.truncation.reason}" if reader.truncation else ""))
-    topics = select_topics(args, [t for t in info if info[t].count > 0 or t == "/clock"])
+    recorded_ns = bag_namespace(reader)
+    topics = select_topics(args, [t for t in info if info[t].count > 0 or t == "/clock"], recorded_ns)
     played = [t for t in topics if not (args.clock and t == CLOCK)]
     messages = load_messages(reader, played, args.start_offset)
     truncation = reader.truncation
@@ -160,6 +193,9 @@ def main(args) -> int:
 
     from ...ros.message_types import UnknownMessageType, message_class
 
+    from ...core.topology import normalize_namespace
+
+    names = remap_topics(topics, recorded_ns, normalize_namespace(args.namespace) if args.namespace else recorded_ns)
     rclpy.init()
     node = rclpy.create_node("replay")
     status = 0
@@ -172,8 +208,9 @@ def main(args) -> int:
                 cls = message_class(type_name)
             except UnknownMessageType as exc:
                 raise CliError(f"{topic}: {exc}") from None
-            publishers[topic] = node.create_publisher(cls, topic, qos_from_profiles(
-                entry.qos_profiles if entry else [], topic))
+            row = table_topic(topic, recorded_ns)
+            publishers[topic] = node.create_publisher(cls, names[topic], qos_from_profiles(
+                entry.qos_profiles if entry else [], row.name if row is not None else topic))
         if args.wait_for_subscribers > 0:
             # the clock only counts with --clock: a recorded /clock has no consumer in a wall-time graph
             waited = {t: p for t, p in publishers.items() if t != CLOCK or args.clock}
@@ -209,7 +246,8 @@ def main(args) -> int:
             _sleep_until(time.monotonic() + 0.3, node.context)
         span = (messages[-1][0] - messages[0][0]) / 1e9
         print(f"replayed {count} messages{' (interrupted)' if interrupted else ''} of "
-              f"{span:.2f} s of bag time at rate {args.rate:g} on {', '.join(topics)}", file=sys.stderr)
+              f"{span:.2f} s of bag time at rate {args.rate:g} on {', '.join(names[t] for t in topics)}",
+              file=sys.stderr)
         if truncation and not interrupted:
             status = 1
     except KeyboardInterrupt:

@@ -45,7 +45,20 @@ def add_arguments(parser) -> None:
 
 
 def study_values(param: str, text: str | None, cost_window: int) -> list[float]:
-    values = [float(v) for v in text.split(",") if v.strip()] if text else list(STUDIES[param][2])
+    import math
+
+    from ..errors import CliError
+
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()] if text else list(STUDIES[param][2])
+    except ValueError:
+        raise CliError(f"--values {text!r}: expected comma-separated numbers") from None
+    if not values:
+        raise CliError(f"--values {text!r}: no value given")
+    bad = [v for v in values if not math.isfinite(v) or (v < 0 and param != "delta_hat0")]
+    if bad:
+        raise CliError(f"--values: {bad[0]:g} is not a finite number" + ("" if not math.isfinite(bad[0])
+                                                                        else " >= 0") + f" for {param}")
     if param == "L":
         return [v * cost_window for v in values]
     if param == "a":
@@ -156,10 +169,12 @@ def markdown_table(study: dict) -> str:
 
 
 def main(args) -> int:
+    from ._common import check_output
+
+    check_output(args.out, "--out", directory=True)    # before the study runs: one line, exit 2
     config = base_config(args)
     values = study_values(args.param, args.values, config.seeker.cost_window)
     study = run_study(config, args.param, values)
-    os.makedirs(args.out, exist_ok=True)
     es_start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
     title = (f"{args.model}: {args.param} study, estimator {config.seeker.estimator}, "
              f"K = {config.seeker.gain:g}, L = {config.seeker.period}, φ = {config.seeker.phase}, "

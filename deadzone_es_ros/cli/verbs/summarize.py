@@ -11,18 +11,20 @@ import json
 import sys
 
 from ...core.summary import run_summary
-from ._common import load_run, write_json
+from ._common import add_namespace_argument, check_output, load_run, write_json
 
 HELP = "compute the run summary from a bag alone"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("bag", metavar="BAG", help="bag directory (or its .mcap file)")
+    add_namespace_argument(parser, "default: the one the bag's run metadata records, else /")
     parser.add_argument("--json", metavar="FILE", help="write the JSON summary here")
 
 
 def main(args) -> int:
-    run = load_run(args.bag, "summarize")
+    check_output(args.json, "--json")                # before the bag is read: one line, exit 2
+    run = load_run(args.bag, "summarize", namespace=args.namespace)
     summary = run_summary(run.signals, run.config, run.wall_time_s,
                           str(run.truncation) if run.truncation else None)
     print(json.dumps(summary, indent=2, sort_keys=True), flush=True)     # the result first: then the file

@@ -66,6 +66,18 @@ def find_executable(name: str) -> str:
     return found
 
 
+def dds_profiles() -> str | None:
+    """The package's Fast DDS profile (config/fastdds.xml: faster re-discovery of a restarted
+    node), or None where it is not installed."""
+    from ...core.errors import ConfigError
+    from ...io.parameter_files import default_config_path
+
+    try:
+        return default_config_path("fastdds.xml")
+    except ConfigError:
+        return None
+
+
 def default_domain_id() -> int:
     """ROS_DOMAIN_ID from the environment, else one derived from the pid (1–101)."""
     env = os.environ.get("ROS_DOMAIN_ID")
@@ -153,6 +165,9 @@ class Graph:
         env.update(self.extra_env)
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env["ROS_DOMAIN_ID"] = str(self.domain_id)
+        profiles = dds_profiles()
+        if profiles and "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
+            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = profiles
         env["PYTHONUNBUFFERED"] = "1"
         env[PARENT_PID_ENV] = str(os.getpid())     # the nodes exit when this process is gone
         env[REPORT_DIR_ENV] = self.log_dir         # <node>.report.json at exit
@@ -194,6 +209,9 @@ class Graph:
 
     def start(self) -> None:
         """Start the observer and the node processes, then wait until the graph is matched."""
+        profiles = dds_profiles()
+        if profiles:                          # this process's observer joins with the same discovery
+            os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profiles)
         self.observer = Observer(self.domain_id, self.mode, namespace=self.namespace,
                                  topics=None if self.observe == "all" else PROGRESS_TOPICS)
         try:
