@@ -1,13 +1,18 @@
 """``deadzone-es bench graph``: timing of the node graph, every figure measured in this one run.
 
-1. Lockstep: steps/s and × real time of the 3-node graph (observer receive times of /theta).
+1. Lockstep (:mod:`.lockstep`): steps/s and × real time of the 3-node graph with the recorder
+   on, as separate processes and composed in one (``graph_container``), each process's CPU per
+   step, and the bag checked for losses; the earlier versions' figures for reference.
 2. Floor: rclpy ping-pong round trip between two processes (Float64, the graph's QoS), median
    and p99: both processes on the nodes' LeanExecutor (the floor the graph runs against), then
    the echo process on SingleThreadedExecutor and, if present, rclpy's EventsExecutor; the
    ratio lockstep step time / lean ping-pong RTT (a step is 3 hops in series).
-3. Real time (~20 s): /theta period jitter |Δt − Ts| p50/p99 at the observer, control latency
-   (measurement published → u received by the plant) p50/p99 and late controls, as the
-   plant reports them at exit.
+3. Real time (``--realtime-seconds``, 20 by default; the recorder on unless ``--no-record``):
+   /theta period jitter |Δt − Ts| at the observer (receive side) and at the plant (send side,
+   and each tick's lateness against t_0 + k·Ts), control latency (measurement published → u
+   received by the plant), each as p50/p90/p99/p99.9/max; late controls, missed steps, what
+   ``configure_realtime`` could do in each node; ``--histogram FILE`` plots the distributions
+   (log-scale counts, goal lines at 0.5 ms and 1 ms). ``--realtime-only`` skips parts 1 and 2.
 """
 
 from __future__ import annotations
@@ -31,6 +36,15 @@ def add_arguments(parser) -> None:
                         help="wall seconds of the real-time run (default 20)")
     parser.add_argument("--pings", type=int, default=2000, help="ping-pong round trips per executor")
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    parser.add_argument("--realtime-only", action="store_true",
+                        help="only the real-time run (no lockstep run, no ping-pong)")
+    parser.add_argument("--histogram", metavar="FILE",
+                        help="write a PNG of the real-time distributions (jitter, lateness, control latency)")
+    parser.add_argument("--no-record", action="store_true",
+                        help="real-time run without the recorder (default: recorder on, into a temporary bag)")
+    parser.add_argument("--realtime-priority", type=int, default=None, metavar="P",
+                        help="realtime.priority for every node (SCHED_FIFO 1-99 where permitted; default: "
+                             "the parameter files')")
 
 
 def _pct(values, q) -> float | None:
@@ -141,36 +155,147 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
 
 # -- graph runs ----------------------------------------------------------------------------------
 def lockstep_run(configs, t_end: float) -> dict:
+    """Lockstep with the recorder on, separate processes and composed (:mod:`.lockstep`)."""
+    from . import lockstep
+
+    return lockstep.run(configs, t_end)
+
+
+GOALS_US = {"period_jitter": 500.0, "control_latency": 1000.0}
+_QS = (50, 90, 99, 99.9)
+
+
+def _dist(values_us) -> dict:
+    """p50/p90/p99/p99.9/max of a sample [us] (None entries when it is empty)."""
+    v = np.asarray(values_us, dtype=float)
+    if v.size == 0:
+        return {**{f"p{q}": None for q in _QS}, "max": None, "n": 0}
+    return {**{f"p{q}": float(np.percentile(v, q)) for q in _QS}, "max": float(v.max()), "n": int(v.size)}
+
+
+def realtime_run(configs, seconds: float, record: bool = True, overrides: dict | None = None) -> dict:
+    """The real-time graph for ``seconds`` of wall time (recorder on unless ``record`` is False),
+    with a progress line every 10 s; the distributions it measured."""
+    import shutil
+    import tempfile
+
     from ..ros.orchestration.graph import Graph
 
-    with Graph(configs, {"simulation.t_end": t_end}, mode="lockstep") as graph:
-        reason = graph.run(timeout=max(120.0, 10 * t_end))
-        result = graph.stop()
-    times = result.observed.receive_times["/theta"]
-    steps = len(times)
-    span = float(times[-1] - times[0]) if steps > 1 else float("nan")
-    per_s = (steps - 1) / span
-    return {"steps": steps, "reason": reason, "wall_s": span, "steps_per_s": per_s,
-            "x_real_time": per_s * graph.sample_time, "step_time_us": 1e6 / per_s,
-            "exit_codes": result.exit_codes}
+    bag_dir = tempfile.mkdtemp(prefix="bench-graph-bag-") if record else None
+    params = {"simulation.t_end": 10 * seconds + 100, **(overrides or {})}
+    started = time.monotonic()
 
+    def progress(graph):
+        print(f"bench graph: real time {time.monotonic() - started:.0f}/{seconds:.0f} s, "
+              f"{graph.observer.count('/theta')} θ msgs", file=sys.stderr, flush=True)
 
-def realtime_run(configs, seconds: float) -> dict:
-    from ..ros.orchestration.graph import Graph
-
-    with Graph(configs, {"simulation.t_end": 10 * seconds + 100}, mode="realtime") as graph:
-        reason = graph.run(wall_duration=seconds)
-        result = graph.stop()
+    try:
+        with Graph(configs, params, mode="realtime",
+                   record_bag=os.path.join(bag_dir, "bag") if bag_dir else None) as graph:
+            # the measuring instrument (this process's observer thread) gets the nodes' treatment too
+            from ..ros.realtime import configure_realtime
+            observer_setup = configure_realtime(priority=params.get("realtime.priority", 0), gc_mode="freeze",
+                                                switch_interval=1e-4).lines
+            started = time.monotonic()
+            reason = graph.run(wall_duration=seconds, progress=progress, progress_interval=10.0)
+            result = graph.stop()
+    finally:
+        if bag_dir:
+            shutil.rmtree(bag_dir, ignore_errors=True)
     ts = graph.sample_time
     periods = np.diff(result.observed.receive_times["/theta"])
-    jitter = np.abs(periods - ts)
+    jitter_us = np.abs(periods - ts) * 1e6
     plant = result.reports.get("plant", {})
-    latency = plant.get("control_latency_us", {})
-    return {"reason": reason, "theta_messages": int(result.observed.counts["/theta"]),
+    # what configure_realtime did in each node: its "real time: ..." lines (one per measure) in the node's log
+    setups = {name: [line.split("]: real time: ", 1)[1] for line in log.splitlines() if "]: real time: " in line]
+              for name, log in result.logs.items()}
+    setups = {name: lines for name, lines in setups.items() if lines}
+    setups["observer (this process)"] = observer_setup
+    return {"reason": reason, "seconds": seconds, "recorder": record,
+            "theta_messages": int(result.observed.counts["/theta"]),
             "theta_rate_hz": result.observed.rate_hz("/theta"),
-            "theta_period_jitter_us": {"p50": _pct(jitter, 50) * 1e6, "p99": _pct(jitter, 99) * 1e6},
-            "control_latency_us": latency, "late_controls": plant.get("late_controls"),
-            "plant_steps": plant.get("ticks"), "exit_codes": result.exit_codes}
+            "theta_period_jitter_us": _dist(jitter_us),
+            "send_period_jitter_us": plant.get("send_period_jitter_us"),
+            "tick_lateness_us": plant.get("tick_lateness_us"),
+            "control_latency_us": plant.get("control_latency_us", {}), "late_controls": plant.get("late_controls"),
+            "missed_steps": plant.get("missed_steps"), "watchdog_trips": plant.get("watchdog_trips"),
+            "gc_collections": plant.get("gc_collections"),
+            "plant_steps": plant.get("ticks"), "exit_codes": result.exit_codes, "realtime_setup": setups,
+            "_theta_jitter_samples_us": jitter_us, "_plant_histograms": plant.get("histograms", {})}
+
+
+#: x range of the histogram panels [us]; samples beyond it are counted in the last bin (and said so).
+HISTOGRAM_RANGE_US = 5000.0
+
+
+def write_histogram(path: str, rt: dict, width_us: float = 10.0) -> None:
+    """PNG of the real-time distributions: log-scale counts, goal lines at 0.5 ms / 1 ms; 10 µs
+    bins up to 5 ms, anything beyond in the last bin (the legend says how many)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    edges = np.arange(0.0, HISTOGRAM_RANGE_US + width_us, width_us)
+
+    def counts_of(values, weights=None):
+        values = np.asarray(values, dtype=float)
+        beyond = int(np.sum(weights[values >= HISTOGRAM_RANGE_US]) if weights is not None
+                     else np.sum(values >= HISTOGRAM_RANGE_US))
+        clipped = np.minimum(values, HISTOGRAM_RANGE_US - width_us / 2)
+        counts, _ = np.histogram(clipped, bins=edges, weights=weights)
+        return counts, beyond
+
+    def from_bins(entry):
+        """Counts rebinned from the plant's sparse histogram (bin index -> count)."""
+        if not entry or not entry.get("bins"):
+            return None
+        idx = np.array([int(i) for i in entry["bins"]])
+        return counts_of((idx + 0.5) * entry["width_us"], np.array(list(entry["bins"].values()), dtype=float))
+
+    def draw(ax, counts_beyond, label):
+        if counts_beyond is None:
+            return
+        counts, beyond = counts_beyond
+        ax.stairs(counts, edges, label=label + (f" ({beyond} beyond {HISTOGRAM_RANGE_US / 1000:g} ms)" if beyond else ""))
+
+    hist = rt.get("_plant_histograms", {})
+    fig, axes = plt.subplots(3, 1, figsize=(9, 10), constrained_layout=True)
+    draw(axes[0], counts_of(rt["_theta_jitter_samples_us"]), "receive side (observer)")
+    draw(axes[0], from_bins(hist.get("send_period_jitter_us")), "send side (plant)")
+    axes[0].set_title("/theta period jitter |Δt − Ts|")
+    draw(axes[1], from_bins(hist.get("tick_lateness_us")), "tick lateness vs t0 + k·Ts")
+    axes[1].set_title("plant tick lateness against its absolute deadline")
+    draw(axes[2], from_bins(hist.get("control_latency_us")), "measurement published → u received")
+    axes[2].set_title("control latency")
+    for ax, goal in zip(axes, (GOALS_US["period_jitter"], GOALS_US["period_jitter"], GOALS_US["control_latency"])):
+        ax.axvline(goal, color="red", linestyle="--", label=f"goal {goal / 1000:g} ms")
+        ax.set_yscale("log")
+        ax.set_xlim(0.0, HISTOGRAM_RANGE_US)
+        ax.set_xlabel("µs")
+        ax.set_ylabel("count (log)")
+        ax.legend(loc="upper right")
+    fig.suptitle(f"real time, {rt['seconds']:g} s, {rt['theta_messages']} θ msgs, recorder "
+                 f"{'on' if rt['recorder'] else 'off'}; late controls {rt['late_controls']}, "
+                 f"missed steps {rt['missed_steps']}")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _check_realtime_arguments(args) -> dict:
+    """Overrides from the real-time options, checked before anything runs (one line, exit 2)."""
+    from ..cli.errors import CliError
+    from ..cli.verbs._common import check_output
+    from ..core.parameters import SPECS, check_value
+
+    if not args.realtime_seconds > 0:
+        raise CliError(f"--realtime-seconds must be > 0, got {args.realtime_seconds:g}")
+    check_output(args.histogram, "--histogram")
+    check_output(args.json, "--json")
+    overrides = {}
+    if args.realtime_priority is not None:
+        overrides["realtime.priority"] = check_value(SPECS["realtime.priority"], args.realtime_priority)
+    return overrides
 
 
 def main(args) -> int:
@@ -178,10 +303,30 @@ def main(args) -> int:
     from ..ros.orchestration.graph import default_domain_id
 
     configs = args.config or [default_config_path()]
+    realtime_overrides = _check_realtime_arguments(args)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(default_domain_id()))
     started = time.monotonic()
     figures: dict = {"domain_id": int(env["ROS_DOMAIN_ID"]), "cpus": os.cpu_count(),
                      "load_average_at_start": os.getloadavg()[0]}
+    if not args.realtime_only:
+        _lockstep_and_ping_pong(args, configs, env, figures)
+    print(f"bench graph: real-time run ({args.realtime_seconds:g} s, recorder "
+          f"{'off' if args.no_record else 'on'}) ...", file=sys.stderr, flush=True)
+    figures["realtime"] = realtime_run(configs, args.realtime_seconds, record=not args.no_record,
+                                       overrides=realtime_overrides)
+    figures["bench_wall_s"] = time.monotonic() - started
+    _print(figures)
+    if args.histogram:
+        write_histogram(args.histogram, figures["realtime"])
+        print(f"histogram: {args.histogram}", file=sys.stderr, flush=True)
+    if args.json:
+        from ..cli.verbs._common import write_json
+        figures["realtime"] = {k: v for k, v in figures["realtime"].items() if not k.startswith("_")}
+        write_json(args.json, figures)
+    return 0
+
+
+def _lockstep_and_ping_pong(args, configs, env, figures) -> None:
     print("bench graph: lockstep run ...", file=sys.stderr, flush=True)
     figures["lockstep"] = lockstep_run(configs, args.lockstep_t_end)
     figures["ping_pong"] = []
@@ -195,15 +340,8 @@ def main(args) -> int:
         print(f"bench graph: ping-pong, echo on {kind} executor ...", file=sys.stderr, flush=True)
         figures["ping_pong"].append(ping_pong(kind, args.pings, env))
     floor = figures["ping_pong"][0]["rtt_median_us"]
-    figures["step_time_over_rtt"] = None if not floor else figures["lockstep"]["step_time_us"] / floor
-    print("bench graph: real-time run ...", file=sys.stderr, flush=True)
-    figures["realtime"] = realtime_run(configs, args.realtime_seconds)
-    figures["bench_wall_s"] = time.monotonic() - started
-    _print(figures)
-    if args.json:
-        from ..cli.verbs._common import write_json
-        write_json(args.json, figures)
-    return 0
+    figures["step_time_over_rtt"] = {name: None if not floor else v["step_time_us"] / floor
+                                     for name, v in figures["lockstep"].items()}
 
 
 def _fmt(value, unit="", digits=1):
@@ -211,21 +349,39 @@ def _fmt(value, unit="", digits=1):
 
 
 def _print(f: dict) -> None:
-    ls, rt = f["lockstep"], f["realtime"]
-    print(f"lockstep 3-node graph : {ls['steps']} steps in {ls['wall_s']:.2f} s = {ls['steps_per_s']:.0f} steps/s "
-          f"= {ls['x_real_time']:.2f} x real time ({ls['step_time_us']:.0f} us/step)")
-    for pp in f["ping_pong"]:
-        print(f"ping-pong RTT (echo {pp['executor']:6s}): median {_fmt(pp['rtt_median_us'], ' us')}, "
-              f"p99 {_fmt(pp['rtt_p99_us'], ' us')} over {pp['round_trips']} round trips [{pp['status']}; "
-              f"echo {pp['echo_process']}]")
-    print(f"lockstep step / RTT   : {_fmt(f['step_time_over_rtt'], '', 2)}")
-    print(f"real time ({rt['theta_messages']} θ msgs): /theta {_fmt(rt['theta_rate_hz'], ' Hz', 2)}, period jitter "
-          f"p50 {_fmt(rt['theta_period_jitter_us']['p50'], ' us')}, p99 {_fmt(rt['theta_period_jitter_us']['p99'], ' us')}")
-    lat = rt["control_latency_us"] or {}
-    print(f"control latency       : p50 {_fmt(lat.get('p50'), ' us')}, p99 {_fmt(lat.get('p99'), ' us')}; "
-          f"late controls {rt['late_controls']} of {rt['plant_steps']} steps")
+    rt = f["realtime"]
+    if "lockstep" in f:
+        from .lockstep import print_lines
+
+        for line in print_lines(f["lockstep"], f["ping_pong"][0]["rtt_median_us"]):
+            print(line)
+        for pp in f["ping_pong"]:
+            print(f"ping-pong RTT (echo {pp['executor']:6s}): median {_fmt(pp['rtt_median_us'], ' us')}, "
+                  f"p99 {_fmt(pp['rtt_p99_us'], ' us')} over {pp['round_trips']} round trips [{pp['status']}; "
+                  f"echo {pp['echo_process']}]")
+        print("lockstep step / RTT   : " + ", ".join(f"{name} {_fmt(r, '', 2)}"
+                                                    for name, r in f["step_time_over_rtt"].items()))
+    _print_realtime(rt)
     print(f"({f['cpus']} cpus, load average {f['load_average_at_start']:.2f} at start; "
           f"bench took {f['bench_wall_s']:.0f} s)")
+
+
+def _dist_line(d: dict | None) -> str:
+    d = d or {}
+    return ", ".join(f"{k} {_fmt(d.get(k), ' us')}" for k in ("p50", "p90", "p99", "p99.9", "max"))
+
+
+def _print_realtime(rt: dict) -> None:
+    print(f"real time ({rt['seconds']:g} s, recorder {'on' if rt['recorder'] else 'off'}, {rt['theta_messages']} θ msgs): "
+          f"/theta {_fmt(rt['theta_rate_hz'], ' Hz', 2)}; stopped: {rt['reason']}, exit codes {rt['exit_codes']}")
+    print(f"/theta period jitter, receive side : {_dist_line(rt['theta_period_jitter_us'])}")
+    print(f"/theta period jitter, send side    : {_dist_line(rt['send_period_jitter_us'])}")
+    print(f"plant tick lateness vs t0 + k Ts   : {_dist_line(rt['tick_lateness_us'])}")
+    print(f"control latency                    : {_dist_line(rt['control_latency_us'])}")
+    print(f"late controls {rt['late_controls']} of {rt['plant_steps']} steps, missed steps {rt['missed_steps']}, "
+          f"watchdog trips {rt['watchdog_trips']}, plant GC collections at the safe point {rt['gc_collections']}")
+    for node, lines in sorted((rt.get("realtime_setup") or {}).items()):
+        print(f"configure_realtime ({node}): " + "; ".join(lines or []))
 
 
 if __name__ == "__main__":

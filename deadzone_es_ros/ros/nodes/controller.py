@@ -18,10 +18,11 @@ from std_msgs.msg import Float64
 from ...core.errors import ConfigError
 from ...core.loop import build_controller
 from ...core.topology import BY_NAME, readers
-from ..guards import InputGate, NanGuard, SequenceCheck
+from ..guards import InputGate, NanGuard, SequenceCheck, within
 from ..lifecycle import main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
+from ..realtime import configure_node_realtime
 
 _MEASUREMENT, _DELTA, _U, _EXCITATION = (BY_NAME[t] for t in ("/measurement", "/delta", "/u", "/excitation"))
 
@@ -52,7 +53,8 @@ class ControllerNode(Node):
         self.pub_excitation = self.create_publisher(Float64, _EXCITATION.relative, topic_qos(_EXCITATION.name))
         self.seq_meas = SequenceCheck(self, _MEASUREMENT.name)
         self.seq_delta = SequenceCheck(self, _DELTA.name)
-        self.guard_meas = NanGuard(self, _MEASUREMENT.name, "skipping the filter update for this step")
+        self.guard_meas = NanGuard(self, _MEASUREMENT.name, "skipping the filter update for this step",
+                                   valid=within(config.parameters["controller.measurement_limit"]))
         self.guard_delta = NanGuard(self, _DELTA.name, "keeping the last valid delta")
         lockstep = self.mode == "lockstep"
         self.gate_meas = InputGate(self, _MEASUREMENT.name, lockstep, "the estimate is not updated")
@@ -70,17 +72,26 @@ class ControllerNode(Node):
                            params["match_timeout"],
                            peers={self.pub_u: _U.subscribers} if self.mode == "lockstep" else None)
         self.ready = True
+        if self.mode == "realtime":        # after start-up, before the loop: GC/priority where permitted
+            configure_node_realtime(self)
         self.try_publish()
 
     def finish(self):
         pass
 
+    def report(self) -> dict:
+        """What the controller refused: non-finite or implausible (beyond
+        ``controller.measurement_limit``) samples, and messages of a second publisher."""
+        return {"mode": self.mode, "published_u": self.k, "rejected_measurement": self.guard_meas.rejected,
+                "rejected_delta": self.guard_delta.rejected, "refused_measurement": self.gate_meas.refused,
+                "refused_delta": self.gate_delta.refused}
+
     def publish_u(self, delta: np.ndarray):
         u = self.controller.command(delta)
         self.u_last = u
         self.k += 1
+        self.pub_u.publish(Float64(data=float(u[0])))          # first: the plant waits for it
         self.pub_excitation.publish(Float64(data=float(self.controller.last_excitation)))
-        self.pub_u.publish(Float64(data=float(u[0])))
 
     def try_publish(self):
         """u(k) once δ(k) is here and measurement(k−1) is processed (real time: only u(0),

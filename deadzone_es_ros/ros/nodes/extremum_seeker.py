@@ -27,6 +27,7 @@ from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
+from ..realtime import configure_node_realtime
 
 _THETA = BY_NAME["/theta"]
 #: What the seeker publishes on each θ, in this order: δ(k+1) first (the controller waits for it).
@@ -80,6 +81,7 @@ class ExtremumSeekerNode(Node):
         if self.mode == "realtime":
             steady = RclClock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(self.config.seeker.stale_after_s / 2, 0.5), self.check_stale, clock=steady)
+            configure_node_realtime(self)     # after start-up: GC/priority where permitted
 
     def finish(self):
         if self.state_file:

@@ -3,9 +3,9 @@
 Lockstep: one step per /u message (the next of the controller's publications): y(k), θ(k),
 then /clock(t_{k+1}) (the plant owns sim time, t_k = k·round(Ts·1e9) ns).
 
-Real time, as a robot driver: once its readers are discovered the plant steps on its own timer,
-whatever the others do, applying the latest valid u (a step without a new u counts as a late
-control). A watchdog applies u = 0 (motor off) while no valid u has arrived for
+Real time, as a robot driver: once its readers are discovered the plant steps on its own thread
+at absolute deadlines t_0 + k·Ts (:mod:`..realtime`), whatever the others do, applying the latest
+valid u (a step without a new u counts as a late control). A watchdog applies u = 0 (motor off) while no valid u has arrived for
 ``command_timeout`` and says so once; after a stall (the process paused, a tick late by more
 than a period) it does not replay the missed steps with a stale u: it skips to the current
 time and counts them (``missed_steps`` in its report). u is saturated at ``actuator_limit``.
@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import threading
 import time
 
 import numpy as np
@@ -27,6 +28,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ...core.dead_zone import dead_zone
 from ...core.loop import build_plant
 from ...core.summary import Histogram
 from ...core.topology import BY_NAME, readers
@@ -34,6 +36,7 @@ from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import NodeExit, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
+from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
 
 TILT_EXIT_STATUS = 3
 _MEASUREMENT, _THETA, _CLOCK, _U = (BY_NAME[t] for t in ("/measurement", "/theta", "/clock", "/u"))
@@ -66,7 +69,17 @@ class PlantNode(Node):
         self.latencies_us = Histogram(width=10.0, bins=10_000)     # 10 µs bins to 100 ms: fixed memory
         self._last_publish_ns = None
         self._timer = None
-        self._t0 = None
+        # real time: the loop thread (begin/_run_loop) and what it shares with on_u (executor thread)
+        self._loop_thread: threading.Thread | None = None
+        self._stop_loop = threading.Event()
+        self._u_lock = threading.Lock()           # u_last, u_fresh, _last_u_s, _last_publish_ns, latencies
+        self._loop_exit: BaseException | None = None
+        self._exit_guard = self.create_guard_condition(self._raise_loop_exit) if self.mode == "realtime" else None
+        self.lateness_us = Histogram(width=1.0, bins=100_000)     # tick vs its deadline t0 + k Ts, 1 µs bins
+        self.send_jitter_us = Histogram(width=1.0, bins=100_000)  # |Δt − Ts| of the /measurement publications
+        self._maxima = {"lateness": 0.0, "send_jitter": 0.0, "latency": 0.0}
+        self._gc_point: GcSafePoint | None = None
+        self.realtime_setup: dict | None = None
         self.names = list(self.plant.model.output_names) + ["u_applied"]
         self.pub_measurement = self.create_publisher(JointState, _MEASUREMENT.relative, topic_qos(_MEASUREMENT.name))
         self.pub_theta = self.create_publisher(Float64, _THETA.relative, topic_qos(_THETA.name))
@@ -98,13 +111,43 @@ class PlantNode(Node):
 
     def report(self) -> dict:
         """What the plant measured: steps, late controls, rejected u, control latency."""
-        return {"mode": self.mode, "ticks": self.k, "late_controls": self.late_controls,
+        report = {"mode": self.mode, "ticks": self.k, "late_controls": self.late_controls,
                 "rejected_u": self.u_guard.rejected, "refused_u": self.u_gate.refused,
                 "missed_steps": self.missed_steps, "watchdog_trips": self.watchdog_trips, "control_latency_us": self.latencies_us.percentiles()}
+        if self.mode == "realtime":
+            report.update(self.realtime_report())
+        return report
+
+    def realtime_report(self) -> dict:
+        """Real time: distributions (p50 … p99.9, max, and the histogram's non-empty bins) of the
+        control latency, of each tick's lateness against t_0 + k Ts and of the send period jitter
+        |Δt − Ts| of /measurement; what configure_realtime did; collections at the safe point."""
+        qs = (50, 90, 99, 99.9)
+
+        def dist(hist, key):
+            out = hist.percentiles(qs)
+            out["max"] = self._maxima[key] if len(hist) else None
+            out["n"] = len(hist)
+            return out
+
+        def bins(hist):
+            nz = np.flatnonzero(hist.counts)
+            return {"width_us": hist.width, "bins": {str(int(i)): int(hist.counts[i]) for i in nz}}
+
+        return {"control_latency_us": dist(self.latencies_us, "latency"),
+                "tick_lateness_us": dist(self.lateness_us, "lateness"),
+                "send_period_jitter_us": dist(self.send_jitter_us, "send_jitter"),
+                "histograms": {"control_latency_us": bins(self.latencies_us),
+                               "tick_lateness_us": bins(self.lateness_us),
+                               "send_period_jitter_us": bins(self.send_jitter_us)},
+                "realtime_setup": self.realtime_setup,
+                "gc_collections": self._gc_point.collections if self._gc_point is not None else None}
 
     def finish(self):
         if self.mode == "realtime":
-            print(f"[plant] realtime statistics: {json.dumps(self.report())}", file=sys.stderr, flush=True)
+            self.stop_loop()
+            summary = {key: value for key, value in self.report().items() if key != "histograms"}
+            print(f"[plant] realtime statistics: {json.dumps(summary)}", file=sys.stderr, flush=True)
         if self.context.ok():
             try:
                 for pub in (self.pub_measurement, self.pub_theta):
@@ -121,63 +164,185 @@ class PlantNode(Node):
     def on_u(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
         if not self.u_gate.admit(info):
             if self.mode == "realtime":
-                self.u_last = 0.0          # two controllers: neither is obeyed, the motor is off
-                self._last_u_s = None
+                with self._u_lock:
+                    self.u_last = 0.0      # two controllers: neither is obeyed, the motor is off
+                    self._last_u_s = None
             return
         self.u_seq(info)
         value = msg.data
         if self.u_guard.accept(value):
-            self.u_last = value
-            if self.mode == "realtime":
-                self._last_u_s = time.monotonic()
-                if self._last_publish_ns is not None and not self.u_fresh:
-                    self.latencies_us.add((time.monotonic_ns() - self._last_publish_ns) / 1e3)
-            self.u_fresh = True
+            if self.mode == "realtime":    # executor thread; the loop thread reads these under the lock
+                now_ns = time.monotonic_ns()
+                with self._u_lock:
+                    self.u_last = value
+                    self._last_u_s = now_ns / 1e9
+                    if self._last_publish_ns is not None and not self.u_fresh and self.running:
+                        latency = (now_ns - self._last_publish_ns) / 1e3
+                        self.latencies_us.add(latency)
+                        if latency > self._maxima["latency"]:
+                            self._maxima["latency"] = latency
+                    self.u_fresh = True
+            else:
+                self.u_last = value
+                self.u_fresh = True
         if self.running and self.mode == "lockstep":
             self.step(self.u_last)
 
     def begin(self):
-        """Step on the u just received (lockstep), or start the wall-clock loop (real time)."""
+        """Step on the u just received (lockstep), or start the real-time loop thread."""
         if self.mode == "lockstep":
             self.step(self.u_last)
-        elif self._timer is None:
-            self._timer = self.create_timer(self.sample_time, self.on_tick)
-            self.on_tick()
+        elif self._loop_thread is None:
+            gc_in_loop = self.config.parameters["realtime.gc"] == "freeze"
+            configure_node_realtime(self, loop_gc=gc_in_loop)      # sets self.realtime_setup; logs each line
+            self._gc_point = GcSafePoint() if gc_in_loop else None
+            self._y_ahead = self._outputs_ahead()
+            self._u_array = np.zeros(1)
+            self.get_logger().info(
+                "real time: " + ("y(k) = C x(k) and theta(k) are ready before each deadline (no feedthrough, "
+                                 "no noise): a tick applies u and publishes" if self._y_ahead else
+                                 "y(k) depends on u(k) here (feedthrough D != 0 or noise): computed at the tick"))
+            self._loop_thread = threading.Thread(target=self._run_loop, name="plant-realtime-loop", daemon=True)
+            self._loop_thread.start()
 
-    def on_tick(self):
-        """One step per tick of the wall clock (t_k = t_0 + k Ts). A tick late by more than a
-        period skips the samples it missed (counted, the schedule moves on) instead of replaying
+    def _outputs_ahead(self) -> bool:
+        """y(k), θ(k) and D_δ(u(k)) can be had before u(k) without changing a single value:
+        no feedthrough (y = C x), no sensor noise (measure() draws none), no input noise."""
+        plant = self.plant
+        return (not plant.model.has_feedthrough and not plant.measurement_noise_std
+                and not plant.process_noise_std)
+
+    def stop_loop(self, timeout_s: float = 1.0) -> None:
+        """End the real-time loop thread (SIGINT/SIGTERM, exit) within about one period."""
+        self._stop_loop.set()
+        thread = self._loop_thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout_s)
+
+    def _raise_loop_exit(self):
+        """Executor thread (guard condition): end the process the way the loop thread asked (tilt: 3)."""
+        if self._loop_exit is not None:
+            raise self._loop_exit
+
+    def _run_loop(self):
+        """The real-time loop thread: one step per absolute deadline t_k = t_0 + k Ts (see
+        :class:`~deadzone_es_ros.ros.realtime.PeriodicSchedule`). A wake-up late by a whole period
+        or more skips the samples it missed (counted, the schedule moves on) instead of replaying
         them with a stale u; the watchdog turns the motor off while u is missing."""
-        if not self.running:
+        schedule = PeriodicSchedule(self.step_ns, int(round(self.config.parameters["realtime.wake_margin"] * 1e9)))
+        stopping = self._stop_loop.is_set
+        should_stop = lambda: stopping() or not self.running     # noqa: E731
+        self.get_logger().info(f"real time: {set_timer_slack()}")
+        self._prepare()
+        try:
+            while not should_stop():
+                tick = schedule.wait(should_stop)
+                if tick is None:
+                    break
+                self.on_tick(tick)
+                # after the publication, long before the next deadline: bookkeeping, logs, GC, next messages
+                if tick.missed:
+                    self.missed_steps += tick.missed
+                    if tick.missed >= 10:
+                        self.get_logger().warning(
+                            f"stalled for {tick.missed} periods: skipped to now (never replayed with a stale u); "
+                            f"{self.missed_steps} steps missed in all")
+                if self._gc_point is not None:
+                    self._gc_point()
+                self._prepare()
+        except NodeExit as exc:
+            self._forward_exit(exc)
+        except Exception as exc:  # noqa: BLE001 - the context went down under a publish (signal): a clean stop
+            if self.context.ok() and not stopping():
+                self._forward_exit(exc)
+
+    def _forward_exit(self, exc: BaseException) -> None:
+        self._loop_exit = exc
+        try:
+            self._exit_guard.trigger()
+        except Exception:  # noqa: BLE001 - shutting down already
+            pass
+
+    def _prepare(self):
+        """Work for the next tick done before its deadline: the messages, θ(k), and y(k) = C x(k)
+        where it does not depend on u(k) (:meth:`_outputs_ahead`)."""
+        meas = JointState()
+        meas.name = self.names
+        self._next_meas = meas
+        self._next_theta = float(self.plant.theta[0])
+        self._next_y = [float(v) for v in self.plant.measure()[0]] if self._y_ahead else None
+        self._theta_msg = Float64(data=self._next_theta)
+        self._wall_offset_ns = time.time_ns() - time.monotonic_ns()     # stamps: the deadline in ROS time
+
+    def on_tick(self, tick):
+        """Step k at its deadline: apply u(k) (the watchdog's), publish /measurement(k) stamped with
+        t_k and /theta(k); then advance the state. |θ| beyond ``tilt_limit`` ends the run (status 3)."""
+        u = self.watchdog(tick.now_ns / 1e9)
+        if self.k >= self.steps:
+            self.running = False
+            self.get_logger().info(f"experiment complete after {self.k} steps")
             return
-        now = time.monotonic()
-        if self._t0 is None:
-            self._t0 = now
-        missed = int((now - self._t0) / self.sample_time) - self.k
-        if missed > 0:
-            self.missed_steps += missed
-            self._t0 += missed * self.sample_time
-            if missed >= 10:
-                self.get_logger().warning(f"stalled for {missed} periods: skipped to now (never replayed "
-                                          f"with a stale u); {self.missed_steps} steps missed in all")
-        self.step(self.watchdog(now))
+        plant = self.plant
+        u_arr = self._u_array
+        u_arr[0] = u
+        if self._next_y is not None:       # y(k), θ(k) are ready: only D_δ(u(k)) is computed here
+            limit = plant.actuator_limit
+            u_applied = float(dead_zone(np.minimum(np.maximum(u_arr, -limit), limit), plant.true_dead_zone)[0])
+            y, th = self._next_y, self._next_theta
+        else:
+            applied, y_arr, theta = plant.step(u_arr)
+            u_applied, y, th = float(applied[0]), [float(v) for v in y_arr[0]], float(theta[0])
+            self._theta_msg.data = th
+        meas = self._next_meas
+        meas.header.stamp.sec, meas.header.stamp.nanosec = divmod(tick.deadline_ns + self._wall_offset_ns,
+                                                                  1_000_000_000)
+        meas.position = y + [u_applied]
+        k = self.k
+        self.k = k + 1
+        sent_ns = time.monotonic_ns()
+        with self._u_lock:
+            previous, self._last_publish_ns = self._last_publish_ns, sent_ns
+        self.pub_measurement.publish(meas)      # the controller answers it: first
+        self.pub_theta.publish(self._theta_msg)
+        if self._next_y is not None:
+            plant.step(u_arr)                   # advance x(k+1) (the outputs it returns were published)
+        self._record(tick, sent_ns, previous)
+        if not math.isfinite(th) or abs(th) > self.tilt_limit:
+            self.running = False
+            self.get_logger().error(
+                f"tilt limit exceeded: |theta| = {abs(th):.4g} rad > tilt_limit {self.tilt_limit:g} at step {k}; "
+                "stopping the plant")
+            for pub in (self.pub_measurement, self.pub_theta):
+                pub.wait_for_all_acked(Duration(seconds=2.0))
+            raise NodeExit(TILT_EXIT_STATUS, "tilt limit exceeded")
+
+    def _record(self, tick, sent_ns: int, previous_ns: int | None) -> None:
+        late = tick.late_ns / 1e3
+        self.lateness_us.add(late)
+        self._maxima["lateness"] = max(self._maxima["lateness"], late)
+        if previous_ns is not None and not tick.missed:
+            jitter = abs(sent_ns - previous_ns - self.step_ns) / 1e3
+            self.send_jitter_us.add(jitter)
+            self._maxima["send_jitter"] = max(self._maxima["send_jitter"], jitter)
 
     def watchdog(self, now: float) -> float:
         """The u to apply now: the latest valid one, or 0 (motor off) after ``command_timeout``."""
-        if self.k > 0 and not self.u_fresh:
+        with self._u_lock:
+            fresh, last_u_s, u_last = self.u_fresh, self._last_u_s, self.u_last
+            self.u_fresh = False
+        if self.k > 0 and not fresh:
             self.late_controls += 1
-        self.u_fresh = False
-        timed_out = self._last_u_s is None or now - self._last_u_s > self.command_timeout
+        timed_out = last_u_s is None or now - last_u_s > self.command_timeout
         if timed_out and not self._motor_off:
             self._motor_off = True
-            if self._last_u_s is not None:
+            if last_u_s is not None:
                 self.watchdog_trips += 1
-                self.get_logger().error(f"no valid u for {now - self._last_u_s:.3f} s (> command_timeout "
+                self.get_logger().error(f"no valid u for {now - last_u_s:.3f} s (> command_timeout "
                                         f"{self.command_timeout:g} s): motor off (u = 0) until u returns")
         elif not timed_out and self._motor_off:
             self._motor_off = False
             self.get_logger().info("u is back: applying it")
-        return 0.0 if timed_out else self.u_last
+        return 0.0 if timed_out else u_last
 
     def step(self, u: float):
         """One plant step k with u(k): publish /measurement(k), /theta(k) (then /clock(t_{k+1}))."""
@@ -198,10 +363,15 @@ class PlantNode(Node):
             meas.header.stamp = self.get_clock().now().to_msg()
         meas.name = self.names
         meas.position = [float(v) for v in y[0]] + [float(u_applied[0])]
+        th = float(theta[0])
+        # The critical path goes first: lockstep, θ → seeker → δ → controller (two hops, the
+        # controller's other input is one hop away); real time, the measurement the controller answers.
+        if self.mode == "lockstep":
+            self.pub_theta.publish(Float64(data=th))
         self.pub_measurement.publish(meas)
         self._last_publish_ns = time.monotonic_ns()
-        th = float(theta[0])
-        self.pub_theta.publish(Float64(data=th))
+        if self.mode != "lockstep":
+            self.pub_theta.publish(Float64(data=th))
         if not math.isfinite(th) or abs(th) > self.tilt_limit:
             self.running = False
             self.get_logger().error(
