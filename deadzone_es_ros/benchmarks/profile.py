@@ -52,7 +52,7 @@ def categorize(frames: list[str]) -> str:
         return "publish"
     if "BagWriter" in text or "/mcap/" in text:
         return "bag writing"
-    if "/deadzone_es_ros/core/" in text:
+    if "deadzone_es_ros/core/" in text:
         return "core step"
     if "spin_once" not in text:
         return "other"
