@@ -393,3 +393,33 @@ def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(reco
     # real-time controller: u(0) once it holds δ(0), then one u per replayed measurement (δ(0)
     # reaching it only after measurement(0) would leave that one unanswered)
     assert steps <= len(got["/u"]) <= steps + 1 and np.all(np.isfinite(got["/u"]))
+
+
+@pytest.mark.parametrize("value", ["30", "-1", "'ten'"])
+def test_a_recorder_nice_out_of_range_is_one_line_and_exit_2(tmp_path, value):
+    recorder = start_recorder(tmp_path / "bag", SIGNAL_DOMAIN, "-p", f"nice:={value}")
+    out, _ = recorder.communicate(timeout=60)
+    assert recorder.returncode == 2, out
+    assert "parameter 'nice'" in out and "Traceback" not in out
+
+
+def test_a_recorder_with_nice_runs_every_thread_at_that_nice_value(tmp_path):
+    import time as _time
+
+    recorder = start_recorder(tmp_path / "bag", SIGNAL_DOMAIN, "-p", "nice:=7")
+    try:
+        deadline = _time.monotonic() + 60
+        values: set = set()
+        while _time.monotonic() < deadline:
+            try:
+                tids = os.listdir(f"/proc/{recorder.pid}/task")
+                values = {os.getpriority(os.PRIO_PROCESS, int(t)) for t in tids}
+            except (FileNotFoundError, ProcessLookupError):
+                values = set()
+            if values == {7}:
+                break
+            _time.sleep(0.2)
+        assert values == {7}, values
+    finally:
+        os.killpg(recorder.pid, signal.SIGINT)
+        recorder.communicate(timeout=60)

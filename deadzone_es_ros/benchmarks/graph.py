@@ -190,8 +190,10 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
               f"{graph.observer.count('/theta')} θ msgs", file=sys.stderr, flush=True)
 
     try:
-        with Graph(configs, params, mode="realtime",
-                   record_bag=os.path.join(bag_dir, "bag") if bag_dir else None) as graph:
+        # with the recorder, the observer watches θ, δ̂ and J only (all this benchmark reads is /theta):
+        # every other reader would cost the nodes a delivery per message
+        with Graph(configs, params, mode="realtime", record_bag=os.path.join(bag_dir, "bag") if bag_dir else None,
+                   observe="progress" if bag_dir else "all") as graph:
             # the measuring instrument (this process's observer thread) gets the nodes' treatment too
             from ..ros.realtime import configure_realtime
             observer_setup = configure_realtime(priority=params.get("realtime.priority", 0), gc_mode="freeze",

@@ -80,7 +80,7 @@ def main(args) -> int:
     from ..cli.errors import CliError
     from ..io.parameter_files import default_config_path
     from ..ros.orchestration.graph import Graph
-    from .lockstep import _cpu_seconds
+    from .lockstep import _cpu_seconds, _own_cpu_seconds
 
     spy = shutil.which("py-spy", path=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
     if spy is None:
@@ -107,8 +107,10 @@ def main(args) -> int:
                      for name, proc in graph.processes.items()]
             time.sleep(1.0)                         # py-spy attached before the first step
             before = {name: _cpu_seconds(proc.pid) for name, proc in graph.processes.items()}
+            own_before = _own_cpu_seconds()
             reason = graph.run(timeout=max(120.0, 10 * args.t_end))
             after = {name: _cpu_seconds(proc.pid) for name, proc in graph.processes.items()}
+            own_after = _own_cpu_seconds()
             steps = graph.count("/theta")
             graph.stop()
         for spy_process in spies:
@@ -128,7 +130,9 @@ def main(args) -> int:
             total += cpu if cpu == cpu else 0.0
             shares = "  ".join(f"{100 * counts[c] / samples:10.1f}%" if samples else f"{'n/a':>11s}" for c in CATEGORIES)
             print(f"{name:16s} {cpu:7.0f}us  {shares}")
-        print(f"{'all processes':16s} {total:7.0f}us")
+        own = (own_after - own_before) / steps * 1e6 if steps else float("nan")
+        print(f"{'orchestrator':16s} {own:7.0f}us  (this process: its observer; py-spy does not sample it)")
+        print(f"{'all processes':16s} {total + own:7.0f}us")
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return 0

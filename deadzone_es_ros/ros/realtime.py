@@ -251,6 +251,25 @@ def _why(exc: BaseException) -> str:
     return str(exc) or type(exc).__name__
 
 
+def lower_priority(nice: int) -> str:
+    """Run every thread of this process (and those it starts later, which inherit it) at
+    ``nice`` (0–19, ``setpriority`` per thread: Linux keeps a nice value per thread): for a
+    process that must never take the CPU from the control loop, such as the recorder of a
+    real-time run, whose deep reader queues let it catch up later. One line says what was done."""
+    if nice <= 0:
+        return "normal priority (nice 0)"
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]                              # not Linux: the calling thread only
+    try:
+        for tid in tids:
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+    except (OSError, AttributeError) as exc:
+        return f"nice {nice} refused ({_why(exc)}): normal priority"
+    return f"nice {nice} for {len(tids)} threads: the control loop's processes go first"
+
+
 def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = False, gc_mode: str = "freeze",
                        switch_interval: float = 0.0, loop_gc: bool = False, log: Callable[[str], None] | None = None,
                        system: RealOs | None = None) -> RealtimeReport:

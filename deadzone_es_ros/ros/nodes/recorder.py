@@ -8,6 +8,7 @@ as ``ros2 bag record --use-sim-time`` stamps them, so the bag replays at the exp
 Parameters: ``bag_path`` (directory to create; default ``rosbag2_<date-time>``), ``topics``
 (default: every graph topic, /clock included), ``run_metadata`` (JSON object stored as the
 ``deadzone_es_ros.run`` record), ``flush_period`` (s; at most this much is lost on SIGKILL),
+``nice`` (0-19: every thread of the recorder below the control loop's; real-time runs use 10),
 ``use_sim_time``. SIGINT/SIGTERM close the bag (summary, indexes, metadata.yaml) and exit 0.
 In lockstep the graph nodes wait for ``observers`` extra subscribers: this node is one.
 """
@@ -157,6 +158,22 @@ class Recorder(Node):
                 floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
         except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
             raise BagError(f"parameter 'flush_period': must be a number of seconds in [0.01, 60] ({exc})") from None
+        from rcl_interfaces.msg import IntegerRange
+
+        try:
+            self.declare_parameter("nice", 0, described(
+                "nice value (0-19) of every thread of the recorder: above 0 the control loop's processes "
+                "get the CPU first and the recorder catches up from its queues (deadzone-es run --mode "
+                "realtime uses 10)", integer_range=[IntegerRange(from_value=0, to_value=19, step=1)]))
+        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+            raise BagError(f"parameter 'nice': must be an integer in [0, 19] ({exc})") from None
+        nice = self.get_parameter("nice").value
+        if not isinstance(nice, int) or not 0 <= nice <= 19:
+            raise BagError(f"parameter 'nice': must be an integer in [0, 19], got {nice!r}")
+        if nice:
+            from ..realtime import lower_priority
+
+            self.get_logger().info(lower_priority(nice))
         bag_path = self.get_parameter("bag_path").value or default_path
         topics = list(self.get_parameter("topics").value or RECORDABLE_TOPICS)
         flush_period = float(self.get_parameter("flush_period").value)

@@ -45,6 +45,8 @@ from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-expo
 #: step count, while the recorder keeps the series (``deadzone-es run --record``). Each reader
 #: costs every publisher one delivery per message: ``progress`` takes 6 of them off each step.
 OBSERVE = ("all", "progress")
+#: The recorder's nice value in a real-time graph (lockstep: 0, the recorder is part of its pace).
+RECORDER_NICE = 10
 #: The process that runs the three nodes when the graph is composed.
 CONTAINER = "graph_container"
 PROGRESS_TOPICS = ("/theta", "/delta_hat", "/cost")
@@ -193,6 +195,8 @@ class Graph:
         return [find_executable("recorder"), "--ros-args", *self.namespace_arguments(),
                 "-p", f"bag_path:={self.record_bag}",
                 "-p", f"use_sim_time:={'true' if self.mode == 'lockstep' else 'false'}",
+                # real time: the recorder never takes the CPU from the loop (it catches up from its queues)
+                "-p", f"nice:={RECORDER_NICE if self.mode == 'realtime' else 0}",
                 "-p", f"run_metadata:={json.dumps(json.dumps(meta, default=str))}"]
 
     # -- life cycle ----------------------------------------------------------------------------
