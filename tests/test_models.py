@@ -50,3 +50,36 @@ def test_clmoesp_model_is_the_printed_five_state_model_with_feedthrough():
     np.testing.assert_array_equal(model.D, [-0.0108, 0.0401])
     # The unstable pole the README discusses (≈ 1.0808).
     assert np.max(np.abs(np.linalg.eigvals(model.A))) == pytest.approx(1.0808, abs=1e-4)
+
+
+def test_the_physical_models_zoh_equals_python_controls_c2d_bit_for_bit():
+    import control
+
+    from deadzone_es_ros.core.models import build_model, physical_continuous
+    from deadzone_es_ros.core.parameters import check_parameters
+
+    params = check_parameters({})
+    model = build_model(params, "physical")
+    table = {k: params[f"physical.{k}"] for k in ("M", "m", "J_p", "J_t", "J_m", "l", "r_t", "c", "K_t",
+                                                   "gear_ratio", "efficiency", "gravity")}
+    reference = control.c2d(physical_continuous(table), params["sample_time"], method="zoh")
+    for name in "ABCD":
+        assert np.array_equal(np.asarray(getattr(model.system, name)), np.asarray(getattr(reference, name))), name
+
+
+def test_building_the_plant_never_imports_python_control():
+    """A restarted plant node must not pay python-control's second-long import (only the LQG
+    design needs it)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from deadzone_es_ros.core.config import build_config\n"
+            "from deadzone_es_ros.core.loop import build_plant, build_seeker\n"
+            "for model in ('physical', 'clmoesp'):\n"
+            "    config = build_config({'plant.model': model})\n"
+            "    build_plant(config); build_seeker(config)\n"
+            "print('control' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"

@@ -1,4 +1,4 @@
-"""The e-nuvo WHEEL models of the thesis, as python-control state-space systems, and the model registry.
+"""The e-nuvo WHEEL models of the thesis, as discrete state-space matrices, and the model registry.
 
 * :func:`physical_model` — the physical-equation model (eqs 4.1–4.9, A.1–A.11), linearised
   and discretised by zero-order hold; E is built in the Appendix D form, which reproduces the
@@ -9,8 +9,9 @@ Both return a :class:`WheelModel`: the discrete system plus which state is the b
 
 :data:`MODELS` is the registry every tool reads (parameter choices, ``--model``, the nodes):
 :func:`register_model` adds a family (e.g. a model identified from a recording) whose builder
-reads its own ``<name>.*`` parameters. python-control is imported by the builders only, so
-reading the registry stays cheap.
+reads its own ``<name>.*`` parameters. A model is plain matrices (:class:`DiscreteSystem`, the
+attributes python-control's ``StateSpace`` has too): building one imports scipy only, never
+python-control (a second of start-up a restarted plant node would pay; the LQG design imports it).
 """
 
 from __future__ import annotations
@@ -24,11 +25,23 @@ from .errors import ConfigError
 
 
 @dataclass(frozen=True)
+class DiscreteSystem:
+    """``x(k+1) = A x + B u, y = C x + D u`` with sample time ``dt`` (the fields of a discrete
+    ``control.StateSpace``, which may stand in for it)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float
+
+
+@dataclass(frozen=True)
 class WheelModel:
     """A discrete plant ``x(k+1) = A x + B u, y = C x + D u`` and the index of θ in x."""
 
     name: str
-    system: Any                 # control.StateSpace, discrete
+    system: Any                 # DiscreteSystem (or a discrete control.StateSpace)
     theta_state: int
     output_names: tuple[str, ...]
     initial_state: tuple[float, ...]
@@ -59,8 +72,8 @@ class WheelModel:
 
 
 
-def physical_continuous(p: Mapping[str, float]):
-    """Continuous linearised model (A.10–A.11) from Table 4.1, E in the Appendix D form.
+def physical_continuous_matrices(p: Mapping[str, float]):
+    """Continuous linearised model (A.10–A.11) from Table 4.1, E in the Appendix D form: (A, B, C, D).
 
     ``p`` holds the Table 4.1 symbols (M, m, J_p, J_t, J_m, l, r_t, c, K_t, gear_ratio,
     efficiency, gravity). States x = [θ φ θ̇ φ̇]ᵀ; outputs y = [φ θ̇]ᵀ (§4.2.1).
@@ -80,18 +93,36 @@ def physical_continuous(p: Mapping[str, float]):
     # Appendix D: B = [0; 0; -inv(E) ζ] (the sign convention that gives eq 4.8's B_c).
     B = np.concatenate([np.zeros(2), -E_inv @ zeta]).reshape(4, 1)
     C = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    return A, B, C, np.zeros((2, 1))
+
+
+def physical_continuous(p: Mapping[str, float]):
+    """The continuous linearised model (eq 4.8) as a python-control ``StateSpace``."""
     import control
 
-    return control.ss(A, B, C, np.zeros((2, 1)))
+    return control.ss(*physical_continuous_matrices(p))
+
+
+def zero_order_hold(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH discretisation: expm(dt [[A, B], [0, 0]]) = [[A_d, B_d], [0, I]], computed exactly as
+    scipy's ``cont2discrete(method="zoh")`` does (what ``control.c2d`` calls), so the matrices are
+    the same bits, with scipy.linalg only (scipy.signal costs a restarted plant ~0.6 s more)."""
+    from scipy.linalg import expm
+
+    n, m = A.shape[0], B.shape[1]
+    em = np.vstack((np.hstack((A, B)), np.hstack((np.zeros((m, n)), np.zeros((m, m))))))
+    ms = expm(dt * em)[:n, :]
+    return ms[:, 0:n], ms[:, n:]
 
 
 def physical_model(params: Mapping[str, Any]) -> WheelModel:
     """The physical-equation model discretised by ZOH at ``sample_time`` (§4.3)."""
-    import control
-
     table = {key: params[f"physical.{key}"] for key in
              ("M", "m", "J_p", "J_t", "J_m", "l", "r_t", "c", "K_t", "gear_ratio", "efficiency", "gravity")}
-    discrete = control.c2d(physical_continuous(table), params["sample_time"], method="zoh")
+    Ts = params["sample_time"]
+    A, B, C, D = physical_continuous_matrices(table)
+    Ad, Bd = zero_order_hold(A, B, Ts)
+    discrete = DiscreteSystem(Ad, Bd, C, D, Ts)
     x0 = _vector(params, "physical.initial_state", 4)
     return WheelModel("physical", discrete, int(params["physical.theta_state"]), ("phi", "theta_dot"), x0)
 
@@ -129,9 +160,7 @@ def matrix_model(params: Mapping[str, Any], prefix: str) -> WheelModel:
     theta_state = int(params[f"{prefix}.theta_state"])
     if theta_state >= n:
         raise ConfigError(f"parameter '{prefix}.theta_state': {theta_state} is not a state of a {n}-state model")
-    import control
-
-    system = control.ss(A, B, C, D, params["sample_time"])
+    system = DiscreteSystem(A, B, C, D, params["sample_time"])
     x0 = _vector(params, f"{prefix}.initial_state", n)
     return WheelModel(prefix, system, theta_state, tuple(f"y{j + 1}" for j in range(p)), x0)
 

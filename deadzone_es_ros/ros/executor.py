@@ -117,8 +117,11 @@ class LeanExecutor(SingleThreadedExecutor):
                                         len(services), events, self._context.handle)
 
     def spin(self) -> None:
+        # Never an unbounded wait: a wake-up lost in the middleware (seen once in a suite run after
+        # a SIGSTOP/SIGCONT of the real-time plant, whose executor then waits on /u alone) is
+        # recovered by the next wait, which finds the pending message at once.
         while self._context.ok() and not self._is_shutdown:
-            self.spin_once()
+            self.spin_once(timeout_sec=EVENT_POLL_S)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         """Wait (at most ``timeout_sec``; None = until something is ready) and run what is ready."""

@@ -68,7 +68,6 @@ class PlantNode(Node):
         self._motor_off = False
         self.latencies_us = Histogram(width=10.0, bins=10_000)     # 10 µs bins to 100 ms: fixed memory
         self._last_publish_ns = None
-        self._timer = None
         # real time: the loop thread (begin/_run_loop) and what it shares with on_u (executor thread)
         self._loop_thread: threading.Thread | None = None
         self._stop_loop = threading.Event()
@@ -307,14 +306,19 @@ class PlantNode(Node):
         if self._next_y is not None:
             plant.step(u_arr)                   # advance x(k+1) (the outputs it returns were published)
         self._record(tick, sent_ns, previous)
-        if not math.isfinite(th) or abs(th) > self.tilt_limit:
-            self.running = False
-            self.get_logger().error(
-                f"tilt limit exceeded: |theta| = {abs(th):.4g} rad > tilt_limit {self.tilt_limit:g} at step {k}; "
-                "stopping the plant")
-            for pub in (self.pub_measurement, self.pub_theta):
-                pub.wait_for_all_acked(Duration(seconds=2.0))
-            raise NodeExit(TILT_EXIT_STATUS, "tilt limit exceeded")
+        self.check_tilt(th, k)
+
+    def check_tilt(self, theta: float, k: int) -> None:
+        """|θ(k)| beyond ``tilt_limit`` (or non-finite): stop, with θ(k) delivered, status 3."""
+        if math.isfinite(theta) and abs(theta) <= self.tilt_limit:
+            return
+        self.running = False
+        self.get_logger().error(
+            f"tilt limit exceeded: |theta| = {abs(theta):.4g} rad > tilt_limit {self.tilt_limit:g} at step {k}; "
+            "stopping the plant")
+        for pub in (self.pub_measurement, self.pub_theta):
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+        raise NodeExit(TILT_EXIT_STATUS, "tilt limit exceeded")
 
     def _record(self, tick, sent_ns: int, previous_ns: int | None) -> None:
         late = tick.late_ns / 1e3
@@ -345,44 +349,29 @@ class PlantNode(Node):
         return 0.0 if timed_out else u_last
 
     def step(self, u: float):
-        """One plant step k with u(k): publish /measurement(k), /theta(k) (then /clock(t_{k+1}))."""
+        """One lockstep step k with u(k): publish /theta(k), /measurement(k) stamped t_k, then
+        /clock(t_{k+1}) (real time steps in :meth:`on_tick`)."""
         if self.k >= self.steps:
             if self.running:
                 self.running = False
-                if self._timer is not None:
-                    self._timer.cancel()
                 self.get_logger().info(f"experiment complete after {self.k} steps")
             return
         u_applied, y, theta = self.plant.step(np.array([u]))
         k = self.k
         self.k = k + 1
         meas = JointState()
-        if self.mode == "lockstep":
-            meas.header.stamp.sec, meas.header.stamp.nanosec = divmod(k * self.step_ns, 1_000_000_000)
-        else:
-            meas.header.stamp = self.get_clock().now().to_msg()
+        meas.header.stamp.sec, meas.header.stamp.nanosec = divmod(k * self.step_ns, 1_000_000_000)
         meas.name = self.names
         meas.position = [float(v) for v in y[0]] + [float(u_applied[0])]
         th = float(theta[0])
-        # The critical path goes first: lockstep, θ → seeker → δ → controller (two hops, the
-        # controller's other input is one hop away); real time, the measurement the controller answers.
-        if self.mode == "lockstep":
-            self.pub_theta.publish(Float64(data=th))
+        # The critical path first: θ → seeker → δ → controller is two hops, the measurement the
+        # controller also needs is one.
+        self.pub_theta.publish(Float64(data=th))
         self.pub_measurement.publish(meas)
-        self._last_publish_ns = time.monotonic_ns()
-        if self.mode != "lockstep":
-            self.pub_theta.publish(Float64(data=th))
-        if not math.isfinite(th) or abs(th) > self.tilt_limit:
-            self.running = False
-            self.get_logger().error(
-                f"tilt limit exceeded: |theta| = {abs(th):.4g} rad > tilt_limit {self.tilt_limit:g} at step {k}; "
-                "stopping the plant")
-            for pub in (self.pub_measurement, self.pub_theta):
-                pub.wait_for_all_acked(Duration(seconds=2.0))
-            raise NodeExit(TILT_EXIT_STATUS, "tilt limit exceeded")
-        if self.mode == "lockstep" and self.k < self.steps:
+        self.check_tilt(th, k)
+        if self.k < self.steps:
             self.publish_clock(self.k)
-        elif self.mode == "lockstep":
+        else:
             self.step(0.0)   # logs completion
 
 
