@@ -78,6 +78,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("observers", "integer", 0,
                   "lockstep: extra subscribers (recorder, monitor) each publisher waits for before the first step",
                   0, 1000, nodes=_ALL),
+    ParameterSpec("observer_nodes", "string", "",
+                  "lockstep: comma-separated names of observer nodes (e.g. recorder, /graph_observer; a "
+                  "relative name is in this node's namespace) that must be among the subscribers of every "
+                  "output before the first message, so that another subscriber (a monitor) cannot stand in "
+                  "for one and leave it a step short; '' = only count them (observers)", nodes=_ALL),
     ParameterSpec("match_timeout", "double", 0.0,
                   "seconds a node waits for its graph peers to match before it gives up; 0 = as long as it "
                   "takes (it spins meanwhile and says every 5 s what it waits for)", 0.0, 86400.0,

@@ -132,11 +132,23 @@ def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int
 
 
 def _subscriber_nodes(node: Node, topic: str) -> set[str]:
+    """Subscribers of ``topic``: by name for those in this node's namespace, and by full name
+    (``/graph_observer``) for every one."""
     namespace = node.get_namespace()
     try:
-        return {i.node_name for i in node.get_subscriptions_info_by_topic(topic) if i.node_namespace == namespace}
+        infos = node.get_subscriptions_info_by_topic(topic)
     except (TypeError, RuntimeError):        # an endpoint discovery knows only half of yet
         return set()
+    names = {i.node_name for i in infos if i.node_namespace == namespace}
+    return names | {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos}
+
+
+def lockstep_peers(node: Node, publishers: Iterable[tuple[Any, Iterable[str]]]) -> dict:
+    """``peers`` for :func:`wait_until_matched` in lockstep: each publisher's graph subscribers
+    plus the observer nodes named by the ``observer_nodes`` parameter (every output)."""
+    text = node.get_parameter("observer_nodes").value or ""
+    observers = tuple(name.strip() for name in text.split(",") if name.strip())
+    return {pub: tuple(subscribers) + observers for pub, subscribers in publishers if pub is not None}
 
 
 def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") -> int:

@@ -19,7 +19,7 @@ from ...core.errors import ConfigError
 from ...core.loop import build_controller
 from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck, within
-from ..lifecycle import main_for, wait_until_matched
+from ..lifecycle import lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
 from ..realtime import configure_node_realtime
@@ -70,7 +70,9 @@ class ControllerNode(Node):
                                             (self.pub_excitation,
                                              readers(_EXCITATION, observers=params["observers"]))],
                            params["match_timeout"],
-                           peers={self.pub_u: _U.subscribers} if self.mode == "lockstep" else None)
+                           peers=(lockstep_peers(self, [(self.pub_u, _U.subscribers),
+                                                        (self.pub_excitation, _EXCITATION.subscribers)])
+                                  if self.mode == "lockstep" else None))
         self.ready = True
         if self.mode == "realtime":        # after start-up, before the loop: GC/priority where permitted
             configure_node_realtime(self)

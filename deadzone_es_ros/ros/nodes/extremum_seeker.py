@@ -24,7 +24,7 @@ from ...core.loop import build_seeker
 from ...io.state_file import StateFileError, read_delta_hat, write_delta_hat
 from ...core.topology import BY_NAME, published_by, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
-from ..lifecycle import main_for, wait_until_matched
+from ..lifecycle import lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
 from ..realtime import configure_node_realtime
@@ -68,7 +68,7 @@ class ExtremumSeekerNode(Node):
 
     def start(self, executor):
         params = self.config.parameters
-        peers = ({self.outputs[t.series]: t.subscribers for t in _OUTPUTS if t.subscribers}
+        peers = (lockstep_peers(self, [(self.outputs[t.series], t.subscribers) for t in _OUTPUTS])
                  if self.mode == "lockstep" else None)
         wait_until_matched(self, executor, [(self.outputs[topic.series], readers(topic, observers=params["observers"]))
                                             for topic in _OUTPUTS], params["match_timeout"], peers=peers)

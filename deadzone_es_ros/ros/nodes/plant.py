@@ -33,7 +33,7 @@ from ...core.loop import build_plant
 from ...core.summary import Histogram
 from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
-from ..lifecycle import NodeExit, main_for, wait_until_matched
+from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
 from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
@@ -95,8 +95,8 @@ class PlantNode(Node):
                 (self.pub_theta, readers(_THETA, observers=self.observers))]
         if self.pub_clock is not None:
             pubs.append((self.pub_clock, readers(_CLOCK, observers=self.observers)))
-        peers = ({pub: topic.subscribers for pub, topic in ((self.pub_measurement, _MEASUREMENT), (self.pub_theta, _THETA),
-                                                           (self.pub_clock, _CLOCK)) if pub is not None}
+        peers = (lockstep_peers(self, [(self.pub_measurement, _MEASUREMENT.subscribers),
+                                       (self.pub_theta, _THETA.subscribers), (self.pub_clock, _CLOCK.subscribers)])
                  if self.mode == "lockstep" else None)
         wait_until_matched(self, executor, pubs, self.match_timeout, peers=peers)
         if self.mode == "realtime":      # a controller exists (discovery only: no message awaited)

@@ -47,6 +47,8 @@ from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-expo
 OBSERVE = ("all", "progress")
 #: The recorder's nice value in a real-time graph (lockstep: 0, the recorder is part of its pace).
 RECORDER_NICE = 10
+#: The node name of this process's observer (root namespace).
+OBSERVER_NODE = "graph_observer"
 #: The process that runs the three nodes when the graph is composed.
 CONTAINER = "graph_container"
 PROGRESS_TOPICS = ("/theta", "/delta_hat", "/cost")
@@ -134,6 +136,7 @@ class Graph:
         # observer when it watches every topic (a progress observer is not waited for: it counts
         # a publisher's samples by their sequence numbers, so the first ones it missed count too).
         own = 1 if observe == "all" else 0
+        self._observers_given = observers is not None
         self.observers = (own + (1 if record_bag else 0)) if observers is None else int(observers)
         self.nodes = tuple(nodes)
         # compose: the three nodes in one process (graph_container, see ros/container.py).
@@ -180,10 +183,22 @@ class Graph:
         cmd = [find_executable(node), "--ros-args"] + self.namespace_arguments()
         for path in self.param_files:
             cmd += ["--params-file", path]
-        node_params = {"mode": self.mode, "observers": self.observers, "match_timeout": self.match_timeout}
+        node_params = {"mode": self.mode, "observers": self.observers, "match_timeout": self.match_timeout,
+                       "observer_nodes": ",".join(self.observer_nodes())}
         for name, value in {**self.overrides, **node_params}.items():
             cmd += ["-p", f"{name}:={yaml_value(value)}"]
         return cmd
+
+    def observer_nodes(self) -> list[str]:
+        """The observers every lockstep output waits for by name (so that a monitor started earlier
+        cannot stand in for one): the recorder (in the graph's namespace) and, watching every
+        topic, this process's observer (root namespace). Only with the default ``observers``."""
+        if self._observers_given:
+            return []
+        names = ["recorder"] if self.record_bag else []
+        if self.observe == "all":
+            names.append(f"/{OBSERVER_NODE}")
+        return names
 
     def namespace_arguments(self) -> list[str]:
         """``-r __ns:=NS`` for a graph outside the root namespace."""

@@ -3,6 +3,7 @@ and keeps the Float64 series, in its own context and domain (see :class:`Observe
 
 from __future__ import annotations
 
+import atexit
 import os
 import sys
 import threading
@@ -114,6 +115,11 @@ class Observer:
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-observer", daemon=True)
         self._thread.start()
+        self._closed = False
+        # Closed before the interpreter finalizes, however the process ends: a daemon thread that
+        # comes back from rclpy's wait during finalization is ended by pthread_exit, whose forced
+        # unwinding through rclpy's C++ frames aborts the process (SIGABRT, seen in a CI run).
+        atexit.register(self.close)
 
     def _spin(self):
         try:
@@ -209,6 +215,10 @@ class Observer:
                 sim_receipts={t: tuple(v) for t, v in self.sim_receipts.items()})
 
     def close(self):
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
         try:
             self.executor.shutdown(timeout_sec=1.0)
         except Exception:  # noqa: BLE001
