@@ -27,14 +27,16 @@ def test_a_stalled_plant_skips_the_missed_steps_and_keeps_balancing(graph):
         os.kill(plant.pid, signal.SIGCONT)
     wait_for(lambda: "skipped to now" in g.log_text("plant"), what="the plant reporting the stall")
     after = g.observer.count("/theta")
-    # the 2 s pause tripped the 1 s watchdog (motor off for a tick); the controller's next u is obeyed
-    wait_for(lambda: g.log_text("plant").count("u is back") >= 2, what="the plant obeying u again")
     wait_for(lambda: g.observer.count("/theta") >= after + 100, what="100 steps after the stall")
     assert plant.poll() is None, g.log_tails(["plant"])          # still balancing: no tilt stop
     assert "tilt limit exceeded" not in g.log_text("plant")
     result = g.stop()
     assert result.exit_codes == {"plant": 0, "controller": 0, "extremum_seeker": 0}, result.logs
     assert result.reports["plant"]["missed_steps"] >= 100
+    # the plant's own 2 s pause is no silence of the controller: the 1 s watchdog never tripped (it
+    # once did, and the motor stayed off until the first u came back, which a loaded host took
+    # longer than the 0.35 s this robot needs to fall)
+    assert result.reports["plant"]["watchdog_trips"] == 0, g.log_tails(["plant"])
 
 
 def test_the_plant_turns_its_motor_off_when_the_controller_is_gone(graph):

@@ -65,6 +65,7 @@ class PlantNode(Node):
         self.watchdog_trips = 0
         self.command_timeout = config.parameters["command_timeout"]
         self._last_u_s: float | None = None     # monotonic time of the last valid u (real time)
+        self._asking_since_s = 0.0               # the loop started or resumed after a stall of its own
         self._motor_off = False
         self.latencies_us = Histogram(width=10.0, bins=10_000)     # 10 µs bins to 100 ms: fixed memory
         self._last_publish_ns = None
@@ -238,6 +239,10 @@ class PlantNode(Node):
                 tick = schedule.wait(should_stop)
                 if tick is None:
                     break
+                if tick.missed or self.k == 0:
+                    # the plant itself was away (its first tick, or a stall of this process): the
+                    # controller answers measurements, so its silence meanwhile is no fault of its own
+                    self._asking_since_s = tick.now_ns / 1e9
                 self.on_tick(tick)
                 # after the publication, long before the next deadline: bookkeeping, logs, GC, next messages
                 if tick.missed:
@@ -336,7 +341,8 @@ class PlantNode(Node):
             self.u_fresh = False
         if self.k > 0 and not fresh:
             self.late_controls += 1
-        timed_out = last_u_s is None or now - last_u_s > self.command_timeout
+        # the controller's silence counts from its last u, or from when the plant (re)started asking
+        timed_out = last_u_s is None or now - max(last_u_s, self._asking_since_s) > self.command_timeout
         if timed_out and not self._motor_off:
             self._motor_off = True
             if last_u_s is not None:
