@@ -9,7 +9,7 @@ renamed and missing parameters take their defaults.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,7 @@ class RecordedRun:
     wall_time_s: float | None
     truncation: Truncation | None
     warning: str | None = None       # what the reader worked around (e.g. a damaged metadata.yaml)
+    topics: dict = field(default_factory=dict)   # full topic name -> TopicInfo (counts, log-time spans)
 
     @property
     def time(self):
@@ -110,7 +111,8 @@ def load_recorded_run(path: str | os.PathLike, namespace: str | None = None) -> 
         signals[name] = values
     return RecordedRun(reader.path, config, signals, steps, config.sample_time, config.seeker.cost_window,
                        config.seeker.start_step, config.plant.true_dead_zone, config.plant.model,
-                       run.get("mode"), run, recorded_wall_time_s(reader), truncation, reader.warning)
+                       run.get("mode"), run, recorded_wall_time_s(reader), truncation, reader.warning,
+                       reader.topics())       # the series pass counted every topic: no second pass
 
 
 __all__ = ["RecordedRun", "load_recorded_run", "recorded_wall_time_s", "RUN_SIGNAL_TOPICS"]

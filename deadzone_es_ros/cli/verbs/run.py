@@ -197,24 +197,18 @@ def topic_rates(observed, mode: str, namespace: str = "/") -> dict:
     return out
 
 
-def bag_topic_rates(bag: str, mode: str) -> dict:
-    """{full topic name: {count, rate_hz}} as recorded: the recorder stamps messages with their
-    receive time, in simulated time in lockstep (as ``ros2 bag record --use-sim-time``)."""
+def bag_topic_rates(run) -> dict:
+    """{full topic name: {count, rate_hz}} as recorded (``RecordedRun.topics``): the recorder
+    stamps messages with their receive time, in simulated time in lockstep (as
+    ``ros2 bag record --use-sim-time``)."""
     from ...core.summary import span_rate
-    from ...io.bag import BagReader
 
-    spans: dict[str, list] = {}
-    for message in BagReader(bag).messages():
-        entry = spans.get(message.topic)
-        if entry is None:
-            spans[message.topic] = [1, message.log_time, message.log_time]
-        else:
-            entry[0] += 1
-            entry[2] = message.log_time
     out = {}
-    for topic, (count, first, last) in sorted(spans.items()):
-        rate = span_rate(count, first * 1e-9, last * 1e-9)
-        out[topic] = {"count": int(count), "rate_hz": None if rate is None else round(float(rate), 3)}
+    for topic, info in sorted(run.topics.items()):
+        if not info.count:                   # a topic registered but never received
+            continue
+        rate = span_rate(info.count, info.first_log_time * 1e-9, info.last_log_time * 1e-9)
+        out[topic] = {"count": int(info.count), "rate_hz": None if rate is None else round(float(rate), 3)}
     return out
 
 
@@ -233,7 +227,7 @@ def _series(args, seen, graph):
         empty = {name: np.zeros(0) for name in ("theta", "delta_hat", "cost", "gradient")}
         return empty, None, {}, f"; the bag cannot be read: {exc}"
     note = f"; the bag is {run.truncation}" if run.truncation else ""
-    return run.signals, run.wall_time_s, bag_topic_rates(args.record, args.mode), note
+    return run.signals, run.wall_time_s, bag_topic_rates(run), note
 
 
 def _remove_empty_bag(path: str | None) -> None:

@@ -29,6 +29,8 @@ class TopicInfo:
     qos_profiles: list[dict]
     type_hash: str
     definition: str
+    first_log_time: int | None = None     # [ns] of the first and last readable message
+    last_log_time: int | None = None
 
 
 @dataclass
@@ -82,6 +84,7 @@ class BagReader:
         self._decoders: dict[int, Any] = {}
         self._metadata_records: dict[str, dict[str, str]] = {}
         self._counts: dict[int, int] = {}
+        self._spans: dict[int, list[int]] = {}        # channel -> [first, last] log time [ns]
         self._scanned = False
 
     def _find_mcap(self) -> Path:
@@ -143,6 +146,7 @@ class BagReader:
         wanted = set(topics) if topics is not None else None
         self.truncation = None
         self._counts = {}
+        self._spans = {}
         for record in self._records():
             if isinstance(record, Message):
                 channel = self._channels.get(record.channel_id)
@@ -150,6 +154,11 @@ class BagReader:
                     self._truncated(f"message on unknown channel {record.channel_id}")
                     return
                 self._counts[record.channel_id] = self._counts.get(record.channel_id, 0) + 1
+                span = self._spans.get(record.channel_id)
+                if span is None:
+                    self._spans[record.channel_id] = [record.log_time, record.log_time]
+                else:
+                    span[1] = record.log_time
                 if wanted is not None and channel.topic not in wanted:
                     continue
                 schema = self._schemas.get(channel.schema_id)
@@ -186,16 +195,18 @@ class BagReader:
 
     # -- summary views -----------------------------------------------------------------------
     def topics(self) -> dict[str, TopicInfo]:
-        """Topics with their types, readable message counts, QoS and type hash."""
+        """Topics with their types, readable message counts, log-time spans, QoS and type hash
+        (from the last full pass over the file: no second pass after one)."""
         self.scan()
         result = {}
         for cid, channel in self._channels.items():
             schema = self._schemas.get(channel.schema_id)
+            first, last = self._spans.get(cid, (None, None))
             result[channel.topic] = TopicInfo(
                 channel.topic, schema.name if schema else "", self._counts.get(cid, 0),
                 parse_qos_profiles(channel.metadata.get("offered_qos_profiles", "")),
                 channel.metadata.get("topic_type_hash", ""),
-                schema.data.decode("utf-8") if schema else "")
+                schema.data.decode("utf-8") if schema else "", first, last)
         return result
 
     def metadata_record(self, name: str) -> dict[str, str] | None:
