@@ -64,6 +64,24 @@ def module_graph(tmp_path_factory, request):
     factory.stop_all()
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A failing graph test carries the tail of every node's log in its report (CI shows only
+    the report: the logs in tmp_path are gone with the runner)."""
+    outcome = yield
+    report = outcome.get_result()
+    if report.when != "call" or not report.failed:
+        return
+    for fixture in ("graph", "module_graph"):
+        factory = item.funcargs.get(fixture) if hasattr(item, "funcargs") else None
+        for index, g in enumerate(getattr(factory, "graphs", ())):
+            try:
+                text = g.log_tails()
+            except Exception as exc:  # noqa: BLE001 - diagnostics never hide the failure itself
+                text = f"(logs not readable: {exc})"
+            report.sections.append((f"{fixture} {index}: node logs", text))
+
+
 def pytest_collection_modifyitems(items):
     """Safety net: a test that uses a graph fixture is a graph test even if its marker was forgotten."""
     for item in items:

@@ -169,13 +169,25 @@ def run_nodes(node_factories: Iterable[Callable[[], Node]], args=None, name: str
     started = False
     # A stuck node can be asked for its stacks (the orchestrator does before it SIGKILLs one).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    signal.signal(signal.SIGINT, signal.default_int_handler)     # rclpy.init chains its own handlers
+    # rclpy.init chains its own handlers to these. Once it has, a SIGINT is rclpy's to handle (it
+    # shuts the context down, which wakes the executor: ExternalShutdownException). Python's own
+    # KeyboardInterrupt would land at any bytecode, even inside rclpy's conversion of a message
+    # being taken, which pybind11 turns into a RuntimeError (seen in CI): so it is raised only
+    # before rclpy is there to stop the node.
+    rclpy_stops_it = False
+
+    def on_sigint(signum, frame):
+        if not rclpy_stops_it:
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: BLE001 - a malformed --ros-args or params file: rcl says why
         print(f"{name}: error: {' '.join(str(exc).split())}", file=sys.stderr, flush=True)
         return 2
+    rclpy_stops_it = True
     exit_with_parent()
     exit_deadline(rclpy.get_default_context(), name)
     try:
@@ -207,10 +219,8 @@ def run_nodes(node_factories: Iterable[Callable[[], Node]], args=None, name: str
         else:
             status = 0        # a publish racing the signal-triggered shutdown: still a clean stop
     finally:
-        # A SIGINT wakes the executor (rclpy's handler shuts the context down) *and* trips Python's
-        # handler, which raises KeyboardInterrupt at some later bytecode — in finish() or teardown,
-        # where it killed the process by the signal (-2) with a traceback. Stopping is under way:
-        # from here on SIGINT is ignored (the stop deadline still bounds the exit).
+        # Stopping is under way: from here on SIGINT is ignored (the stop deadline still bounds
+        # the exit); a second Ctrl-C once killed the process by the signal (-2) in finish().
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         for each in nodes:
             try:
