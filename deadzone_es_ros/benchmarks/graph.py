@@ -10,7 +10,7 @@
 3. Real time (``--realtime-seconds``, 20 by default; the recorder on unless ``--no-record``):
    /theta period jitter |Δt − Ts| at the observer (receive side) and at the plant (send side,
    and each tick's lateness against t_0 + k·Ts), control latency (measurement published → u
-   received by the plant), each as p50/p90/p99/p99.9/max; late controls, missed steps, what
+   received by the plant: the reception stamp of its reader, since the plant takes u at each tick), each as p50/p90/p99/p99.9/max; late controls, missed steps, what
    ``configure_realtime`` could do in each node; ``--histogram FILE`` plots the distributions
    (log-scale counts, goal lines at 0.5 ms and 1 ms). ``--realtime-only`` skips parts 1 and 2.
 """

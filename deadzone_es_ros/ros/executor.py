@@ -75,6 +75,8 @@ class LeanExecutor(SingleThreadedExecutor):
         #: take every queued message of a ready subscription per wake-up, not one: a reader that
         #: falls behind (the recorder on a busy host) then pays one wait per burst, not per message
         self.drain = drain
+        #: topic -> wake-ups at which the periodic poll found messages the wait had not signalled
+        self.unsignalled: dict[str, int] = {}
 
     def wake(self) -> None:
         self._stale = True
@@ -92,7 +94,8 @@ class LeanExecutor(SingleThreadedExecutor):
         self._stale = False
         subs, timers, clients, services, guards, waitables = [], [], [], [], [], []
         for node in self.get_nodes():
-            subs += node.subscriptions
+            # a subscription its node takes itself (the real-time plant's /u) is not waited on
+            subs += [s for s in node.subscriptions if not getattr(s, "taken_by_owner", False)]
             timers += node.timers
             clients += node.clients
             services += node.services
@@ -122,6 +125,34 @@ class LeanExecutor(SingleThreadedExecutor):
         # recovered by the next wait, which finds the pending message at once.
         while self._context.ok() and not self._is_shutdown:
             self.spin_once(timeout_sec=EVENT_POLL_S)
+
+    def _take(self, sub, drain: bool) -> int:
+        """Take and handle the queued messages of ``sub`` (one, or all with ``drain``)."""
+        handled = 0
+        while True:
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:
+                break
+            if taken is None:
+                break
+            if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                sub.callback(taken[0])
+            else:
+                sub.callback(*taken)
+            handled += 1
+            if not drain:
+                break
+        return handled
+
+    def _unsignalled(self, sub) -> None:
+        """Count a message found by the poll, not by the wait; say so once per topic."""
+        topic = sub.topic_name
+        self.unsignalled[topic] = self.unsignalled.get(topic, 0) + 1
+        if self.unsignalled[topic] == 1:
+            print(f"executor: a message on {topic} was waiting unsignalled by the middleware; taken by "
+                  f"the {EVENT_POLL_S:g} s poll (counted, said once per topic)", file=sys.stderr, flush=True)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         """Wait (at most ``timeout_sec``; None = until something is ready) and run what is ready."""
@@ -168,7 +199,8 @@ class LeanExecutor(SingleThreadedExecutor):
         # A callback may destroy an entity that is ready too (InvalidHandle): skip it; the
         # destruction woke this executor, so the next iteration rebuilds the lists.
         timers = by_pointer["timer"]
-        for pointer in ws.get_ready_entities("timer"):
+        ready_timers = ws.get_ready_entities("timer")
+        for pointer in ready_timers:
             timer = timers[pointer]
             try:
                 with timer.handle:
@@ -180,22 +212,17 @@ class LeanExecutor(SingleThreadedExecutor):
             timer.callback()
         subs = by_pointer["subscription"]
         drain = self.drain
-        for pointer in ws.get_ready_entities("subscription"):
-            sub = subs[pointer]
-            while True:
-                try:
-                    with sub.handle:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                except InvalidHandle:
-                    break
-                if taken is None:
-                    break
-                if sub._callback_type is Subscription.CallbackType.MessageOnly:
-                    sub.callback(taken[0])
-                else:
-                    sub.callback(*taken)
-                if not drain:
-                    break
+        ready_subs = ws.get_ready_entities("subscription")
+        for pointer in ready_subs:
+            self._take(subs[pointer], drain)
+        if poll_events and not ready_subs and not ready_timers and not ready_guards:
+            # The wait timed out with nothing ready: a message the middleware holds without
+            # having signalled it is taken here, within EVENT_POLL_S. Seen after a SIGSTOP/SIGCONT
+            # of the real-time plant, whose /u reader then stayed unsignalled while u kept
+            # arriving: the stale u tipped the robot over.
+            for sub in subs.values():
+                if self._take(sub, True):
+                    self._unsignalled(sub)
         for gc in self._node_guards:
             if gc.handle.pointer in ready_guards and gc.callback is not None:
                 gc.callback()

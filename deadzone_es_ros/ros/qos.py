@@ -21,3 +21,17 @@ def qos_profile(spec: QosSpec, depth: int | None = None) -> QoSProfile:
 def topic_qos(topic: str, depth: int | None = None) -> QoSProfile:
     """The profile of a graph topic of the topology table."""
     return qos_profile(BY_NAME[topic].qos, depth)
+
+
+def loop_input_qos(topic: str, mode: str) -> QoSProfile:
+    """The QoS of a graph node's reader of ``topic``. Lockstep: the table's (reliable: every
+    message is a step). Real time: best effort, as a command or sensor stream is read on a
+    robot: the newest sample counts, and a reliable reader delivers in order, so one sample
+    lost to a node (seen around a SIGSTOP/SIGCONT of the plant, whatever the transport) held
+    back every later one until the writer's repair, which took longer than this robot takes to
+    fall. The writers stay reliable: the recorder's reliable reader still gets every sample."""
+    qos = topic_qos(topic)
+    if mode == "realtime":
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    return qos
+

@@ -35,7 +35,7 @@ from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
-from ..qos import topic_qos
+from ..qos import loop_input_qos, topic_qos
 from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
 
 TILT_EXIT_STATUS = 3
@@ -88,7 +88,18 @@ class PlantNode(Node):
         self.u_seq = SequenceCheck(self, _U.name)
         self.u_guard = NanGuard(self, _U.name, "applying the last valid u instead")
         self.u_gate = InputGate(self, _U.name, self.mode == "lockstep", "motor off (u = 0)")
-        self.u_gate.subscription = self.create_subscription(Float64, _U.relative, self.on_u, topic_qos(_U.name))
+        # Real time: the loop thread takes every u that has arrived just before it applies one
+        # (_take_commands), as a robot driver reads its command buffer on its own clock; the
+        # executor leaves this reader alone. It used to wait for the executor to hand u over,
+        # and after a SIGSTOP/SIGCONT of the plant the middleware once stopped signalling the
+        # reader while u kept arriving: the stale u tipped the robot over (CI).
+        self._take_lock = threading.Lock()        # one taker at a time (executors other than lean take too)
+        self._wall_offset_ns = time.time_ns() - time.monotonic_ns()
+        callback = self._on_u_taken_by_executor if self.mode == "realtime" else self.on_u
+        self.sub_u = self.u_gate.subscription = self.create_subscription(Float64, _U.relative, callback,
+                                                                         loop_input_qos(_U.name, self.mode))
+        if self.mode == "realtime":
+            self.sub_u.taken_by_owner = True      # LeanExecutor: not in its wait set
 
     # -- life cycle --------------------------------------------------------------------------
     def start(self, executor):
@@ -161,6 +172,25 @@ class PlantNode(Node):
         msg.clock.sec, msg.clock.nanosec = divmod(k * self.step_ns, 1_000_000_000)
         self.pub_clock.publish(msg)
 
+    def _take_commands(self) -> int:
+        """Real time, loop thread, just before a tick applies u: handle every u that has arrived
+        since the last tick, in arrival order (the newest is applied). Returns how many."""
+        sub = self.sub_u
+        taken_count = 0
+        with self._take_lock:
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    return taken_count
+                self.on_u(*taken)
+                taken_count += 1
+
+    def _on_u_taken_by_executor(self, msg: Float64, info):
+        """Real time under an executor that takes /u too (not the lean one): one taker at a time."""
+        with self._take_lock:
+            self.on_u(msg, info)
+
     def on_u(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
         if not self.u_gate.admit(info):
             if self.mode == "realtime":
@@ -171,17 +201,24 @@ class PlantNode(Node):
         self.u_seq(info)
         value = msg.data
         if self.u_guard.accept(value):
-            if self.mode == "realtime":    # executor thread; the loop thread reads these under the lock
-                now_ns = time.monotonic_ns()
+            if self.mode == "realtime":
+                # when the u reached this process (the reader's reception stamp, system clock),
+                # not when it was taken: the control latency and the watchdog count from there
+                received = info.get("received_timestamp") if info else None
+                arrived_ns = received - self._wall_offset_ns if received else time.monotonic_ns()
                 with self._u_lock:
                     self.u_last = value
-                    self._last_u_s = now_ns / 1e9
-                    if self._last_publish_ns is not None and not self.u_fresh and self.running:
-                        latency = (now_ns - self._last_publish_ns) / 1e3
+                    self._last_u_s = arrived_ns / 1e9
+                    published = self._last_publish_ns
+                    # fresh: the answer to the last measurement (it arrived after that was sent)
+                    if published is not None and arrived_ns >= published and not self.u_fresh and self.running:
+                        latency = (arrived_ns - published) / 1e3
                         self.latencies_us.add(latency)
                         if latency > self._maxima["latency"]:
                             self._maxima["latency"] = latency
-                    self.u_fresh = True
+                        self.u_fresh = True
+                    elif published is None:
+                        self.u_fresh = True
             else:
                 self.u_last = value
                 self.u_fresh = True
@@ -281,6 +318,7 @@ class PlantNode(Node):
     def on_tick(self, tick):
         """Step k at its deadline: apply u(k) (the watchdog's), publish /measurement(k) stamped with
         t_k and /theta(k); then advance the state. |θ| beyond ``tilt_limit`` ends the run (status 3)."""
+        self._take_commands()
         u = self.watchdog(tick.now_ns / 1e9)
         if self.k >= self.steps:
             self.running = False
