@@ -48,6 +48,19 @@ def _logged(graph, node, text):
     wait_for(lambda: text in graph.log_text(node), what=f"{node} logging {text!r}")
 
 
+def _stream_until(graph, node, text, *publishers_and_values):
+    """Publish (publisher, value) pairs every poll until ``node`` logs ``text``: the real-time
+    plant reads /u best effort, so a u sent before its reader has matched the writer is not
+    delivered, and a command is a stream."""
+    from std_msgs.msg import Float64
+
+    def logged():
+        for publisher, value in publishers_and_values:
+            publisher.publish(Float64(data=value))
+        return text in graph.log_text(node)
+    wait_for(logged, what=f"{node} logging {text!r}", poll=0.05)
+
+
 def test_non_finite_and_implausible_theta_is_rejected_and_delta_hat_stays_finite(graph):
     from std_msgs.msg import Float64
 
@@ -69,7 +82,7 @@ def test_nan_u_is_rejected_and_the_plant_steps_on_the_last_valid_u(graph):
 
     g = graph({"simulation.t_end": 1000.0}, mode="realtime", nodes=("plant",), observers=0)
     u = _publisher(g, "/u")
-    u.publish(Float64(data=0.5))
+    _stream_until(g, "plant", "first u received", (u, 0.5))     # the plant's reader has matched
     wait_for(lambda: g.observer.count("/theta") >= 10, what="the plant stepping")
     for _ in range(5):
         u.publish(Float64(data=float("nan")))
@@ -108,12 +121,11 @@ def test_a_second_publisher_on_u_is_refused_in_real_time_until_it_is_gone(graph)
     g = graph({"simulation.t_end": 1000.0, "physical.initial_state": [0.0, 0.0, 0.0, 0.0]},
               mode="realtime", nodes=("plant",), observers=0)
     u = _publisher(g, "/u")
-    u.publish(Float64(data=0.5))
+    _stream_until(g, "plant", "first u received", (u, 0.5))     # the plant's reader has matched
     wait_for(lambda: g.observer.count("/theta") >= 10, what="the plant stepping")
     stray = _Stray(g, "/u", readers=2)            # the plant and the observer
-    stray.publisher.publish(Float64(data=1.0))   # inside the dead-zone too: θ stays 0 whatever is applied
-    u.publish(Float64(data=0.5))                  # the first publisher goes on: two live sequences
-    _logged(g, "plant", "/u: 2 publishers (")
+    # both publishers go on (1.0 is inside the dead-zone too: θ stays 0 whatever is applied)
+    _stream_until(g, "plant", "/u: 2 publishers (", (stray.publisher, 1.0), (u, 0.5))
     stray.close()
 
     def accepted_again():

@@ -57,3 +57,21 @@ def test_predictive_estimate_converges_to_the_plant_state_without_dead_zone():
         x = model.A @ x + model.B * u[0]
     assert np.max(np.abs(controller.x_hat[0] - x)) < 1e-6
     assert np.max(np.abs(x)) < 1e-4   # and the loop regulates the state to 0
+
+
+@pytest.mark.parametrize("paths", [[PHYSICAL], [PHYSICAL, CLMOESP]], ids=["physical", "clmoesp"])
+def test_the_design_gives_python_controls_gains_bit_for_bit(paths):
+    # The nodes no longer import python-control; the gains, and so every thesis number, must not move.
+    import control
+
+    model, design = _design(paths)
+    A, B, C, D = model.A, model.B.reshape(-1, 1), model.C, model.D.reshape(-1, 1)
+    n, p = A.shape[0], C.shape[0]
+    K, _, _ = control.dlqr(A, B, np.eye(n), np.array([[1.0]]), method="scipy")
+    W = np.array([[1.0]])
+    Rn = 1e-4 * np.eye(p) + D @ W @ D.T
+    P, _, _ = control.dare(A.T, C.T, B @ W @ B.T, Rn, B @ W @ D.T, method="scipy")
+    innovation = C @ P @ C.T + Rn
+    assert np.array_equal(design.K, np.asarray(K).reshape(-1))
+    assert np.array_equal(design.L, (A @ P @ C.T + B @ W @ D.T) @ np.linalg.inv(innovation))
+    assert np.array_equal(design.M, P @ C.T @ np.linalg.inv(innovation))

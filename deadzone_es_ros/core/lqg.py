@@ -48,20 +48,37 @@ class LqgDesign:
     estimator_poles: np.ndarray
 
 
+def solve_dare(A, B, Q, R, S):
+    """The stabilising solution X of the discrete algebraic Riccati equation
+    AᵀXA − X − (AᵀXB + S)(BᵀXB + R)⁻¹(BᵀXA + Sᵀ) + Q = 0 and its gain G = (BᵀXB + R)⁻¹(BᵀXA + Sᵀ).
+
+    scipy's solver, followed by the very operations of python-control's ``dare`` (scipy
+    method, the one it uses without slycot), so the gains are python-control's bit for bit
+    (``tests/test_lqg.py``) while no node pays the ~1 s import of python-control at start-up
+    (a restarted controller rejoins sooner)."""
+    from scipy.linalg import solve, solve_discrete_are
+
+    # fresh C-ordered copies, as python-control makes: the products below round by memory layout
+    A, B, Q, R, S = (np.array(M, ndmin=2, dtype=float) for M in (A, B, Q, R, S))
+    X = solve_discrete_are(A, B, Q, R, e=None, s=S)
+    G = solve(B.T @ X @ B + R, B.T @ X @ A + S.T)
+    return X, G
+
+
 def design_lqg(model: WheelModel, state_weight: float, input_weight: float,
                process_noise_cov: float, measurement_noise_cov: float) -> LqgDesign:
-    """LQR (Q = q I, R) via ``control.dlqr`` and Kalman gains via ``control.dare``."""
-    import control      # here: the seeker node and the bag verbs never pay for its import (~1 s)
-
+    """LQR (Q = q I, R; MATLAB's and python-control's ``dlqr``) and the Kalman gains from the
+    dual Riccati equation (``kalman``), both with :func:`solve_dare`."""
     A, B, C, D = model.A, model.B.reshape(-1, 1), model.C, model.D.reshape(-1, 1)
     n, p = A.shape[0], C.shape[0]
-    K, _, _ = control.dlqr(A, B, state_weight * np.eye(n), np.array([[input_weight]]))
+    # dlqr: no cross weight (python-control passes zeros, and so does this, for the same bits)
+    _, K = solve_dare(A, B, state_weight * np.eye(n), np.array([[input_weight]]), np.zeros((n, 1)))
     W = np.array([[process_noise_cov]])
     Qn = B @ W @ B.T
     Rn = measurement_noise_cov * np.eye(p) + D @ W @ D.T
     Nn = B @ W @ D.T
     # Filter DARE is the dual of the regulator one: dare(Aᵀ, Cᵀ, Qn, Rn, S = Nn).
-    P, _, _ = control.dare(A.T, C.T, Qn, Rn, Nn)
+    P, _ = solve_dare(A.T, C.T, Qn, Rn, Nn)
     innovation = C @ P @ C.T + Rn
     L = (A @ P @ C.T + Nn) @ np.linalg.inv(innovation)
     M = P @ C.T @ np.linalg.inv(innovation)

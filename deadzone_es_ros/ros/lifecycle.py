@@ -151,6 +151,18 @@ def lockstep_peers(node: Node, publishers: Iterable[tuple[Any, Iterable[str]]]) 
     return {pub: tuple(subscribers) + observers for pub, subscribers in publishers if pub is not None}
 
 
+def process_age_s() -> float | None:
+    """Seconds since this process started (Linux /proc, 10 ms resolution); None elsewhere."""
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:
+            start_ticks = int(fh.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime", encoding="ascii") as fh:
+            uptime = float(fh.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+    return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+
+
 def run_node(node_factory: Callable[[], Node], args=None, name: str = "node") -> int:
     """``main`` of a node process (see the module docstring)."""
     return run_nodes([node_factory], args, name)
@@ -196,6 +208,10 @@ def run_nodes(node_factories: Iterable[Callable[[], Node]], args=None, name: str
             nodes.append(node)
         if len(nodes) == 1:
             name = node.get_name()
+        up = process_age_s()
+        if up is not None:       # what a restart costs before discovery (bench restart reads it)
+            nodes[0].get_logger().info(f"up {up:.2f} s after the process started (interpreter, imports, "
+                                       "set-up); joining the graph")
         executor = make_executor(node.context)
         for each in nodes:
             executor.add_node(each)

@@ -23,15 +23,15 @@ def topic_qos(topic: str, depth: int | None = None) -> QoSProfile:
     return qos_profile(BY_NAME[topic].qos, depth)
 
 
-def loop_input_qos(topic: str, mode: str) -> QoSProfile:
-    """The QoS of a graph node's reader of ``topic``. Lockstep: the table's (reliable: every
-    message is a step). Real time: best effort, as a command or sensor stream is read on a
-    robot: the newest sample counts, and a reliable reader delivers in order, so one sample
-    lost to a node (seen around a SIGSTOP/SIGCONT of the plant, whatever the transport) held
-    back every later one until the writer's repair, which took longer than this robot takes to
-    fall. The writers stay reliable: the recorder's reliable reader still gets every sample."""
+def command_reader_qos(topic: str, mode: str) -> QoSProfile:
+    """The QoS of the plant's reader of its command ``topic`` (/u). Lockstep: the table's
+    (reliable: every u is a step). Real time: best effort, a command buffer as a robot driver
+    has: the newest u counts. A reliable reader delivers in order, so one sample lost to the
+    plant (seen around a SIGSTOP/SIGCONT of the plant, with UDP as with shared memory, with
+    rclpy's own executor too) held back every later u until the writer's repair, longer than
+    this robot takes to fall. The controller's writer stays reliable: the recorder's reader
+    still gets every u."""
     qos = topic_qos(topic)
     if mode == "realtime":
         qos.reliability = ReliabilityPolicy.BEST_EFFORT
     return qos
-

@@ -1,8 +1,9 @@
-"""``deadzone-es bench offline|graph|es|profile``: simulator throughput, node-graph timing, estimator convergence."""
+"""``deadzone-es bench offline|graph|es|profile|restart``: simulator throughput, node-graph timing,
+estimator convergence, where lockstep CPU goes, restart times."""
 
 from __future__ import annotations
 
-from ...benchmarks import es, graph, offline, profile
+from ...benchmarks import es, graph, offline, profile, restart
 
 HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
 
@@ -12,6 +13,7 @@ BENCHMARKS = {
     "es": (es, "convergence time of every gradient estimator x model x delta_hat(0)"),
     "graph": (graph, "3-node graph: lockstep steps/s, ping-pong RTT floor, real-time jitter and latency"),
     "profile": (profile, "where the CPU of a lockstep run goes, per process (py-spy)"),
+    "restart": (restart, "how long a SIGKILLed plant, controller or seeker takes to rejoin the real-time loop"),
 }
 
 

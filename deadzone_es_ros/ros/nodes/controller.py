@@ -21,7 +21,7 @@ from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck, within
 from ..lifecycle import lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
-from ..qos import loop_input_qos, topic_qos
+from ..qos import topic_qos
 from ..realtime import configure_node_realtime
 
 _MEASUREMENT, _DELTA, _U, _EXCITATION = (BY_NAME[t] for t in ("/measurement", "/delta", "/u", "/excitation"))
@@ -60,9 +60,9 @@ class ControllerNode(Node):
         self.gate_meas = InputGate(self, _MEASUREMENT.name, lockstep, "the estimate is not updated")
         self.gate_delta = InputGate(self, _DELTA.name, lockstep, "the last valid delta is kept")
         self.gate_meas.subscription = self.create_subscription(
-            JointState, _MEASUREMENT.relative, self.on_measurement, loop_input_qos(_MEASUREMENT.name, self.mode))
+            JointState, _MEASUREMENT.relative, self.on_measurement, topic_qos(_MEASUREMENT.name))
         self.gate_delta.subscription = self.create_subscription(
-            Float64, _DELTA.relative, self.on_delta, loop_input_qos(_DELTA.name, self.mode))
+            Float64, _DELTA.relative, self.on_delta, topic_qos(_DELTA.name))
 
     def start(self, executor):
         params = self.config.parameters

@@ -26,7 +26,7 @@ from ...core.topology import BY_NAME, published_by, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
-from ..qos import loop_input_qos, topic_qos
+from ..qos import topic_qos
 from ..realtime import configure_node_realtime
 
 _THETA = BY_NAME["/theta"]
@@ -62,7 +62,7 @@ class ExtremumSeekerNode(Node):
                                     valid=self.seeker.accepts)
         self.gate_theta = InputGate(self, _THETA.name, self.mode == "lockstep", "delta_hat is held")
         self.gate_theta.subscription = self.create_subscription(Float64, _THETA.relative, self.on_theta,
-                                                                loop_input_qos(_THETA.name, self.mode))
+                                                                topic_qos(_THETA.name))
         self.create_service(SetBool, "~/enable", self.on_enable)
         self.create_service(Trigger, "~/reset", self.on_reset)
 

@@ -35,7 +35,7 @@ from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
-from ..qos import loop_input_qos, topic_qos
+from ..qos import command_reader_qos, topic_qos
 from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
 
 TILT_EXIT_STATUS = 3
@@ -67,6 +67,7 @@ class PlantNode(Node):
         self._last_u_s: float | None = None     # monotonic time of the last valid u (real time)
         self._asking_since_s = 0.0               # the loop started or resumed after a stall of its own
         self._motor_off = False
+        self._u_seen = False                     # real time: the first valid u was said once
         self.latencies_us = Histogram(width=10.0, bins=10_000)     # 10 µs bins to 100 ms: fixed memory
         self._last_publish_ns = None
         # real time: the loop thread (begin/_run_loop) and what it shares with on_u (executor thread)
@@ -97,7 +98,7 @@ class PlantNode(Node):
         self._wall_offset_ns = time.time_ns() - time.monotonic_ns()
         callback = self._on_u_taken_by_executor if self.mode == "realtime" else self.on_u
         self.sub_u = self.u_gate.subscription = self.create_subscription(Float64, _U.relative, callback,
-                                                                         loop_input_qos(_U.name, self.mode))
+                                                                         command_reader_qos(_U.name, self.mode))
         if self.mode == "realtime":
             self.sub_u.taken_by_owner = True      # LeanExecutor: not in its wait set
 
@@ -206,6 +207,9 @@ class PlantNode(Node):
                 # not when it was taken: the control latency and the watchdog count from there
                 received = info.get("received_timestamp") if info else None
                 arrived_ns = received - self._wall_offset_ns if received else time.monotonic_ns()
+                if self._last_u_s is None and not self._u_seen:
+                    self._u_seen = True
+                    self.get_logger().info("first u received: the loop is closed")
                 with self._u_lock:
                     self.u_last = value
                     self._last_u_s = arrived_ns / 1e9
