@@ -31,6 +31,9 @@ def _one_line_exit_2(proc, *words):
     (("run", "--t-end", "1", "--json", "/proc/no/such/dir/s.json"), ("--json",)),
     (("run", "--t-end", "1", "--record", FIXTURE), ("--record", "already exists")),
     (("replay", FIXTURE, "--rate", "nan"), ("--rate",)),
+    (("bench", "restart", "--repeats", "0"), ("--repeats",)),
+    (("bench", "restart", "--nodes", "plant,bogus"), ("--nodes", "bogus")),
+    (("bench", "restart", "--json", "/proc/no/such/dir/r.json"), ("--json",)),
 ])
 def test_bad_values_and_paths_are_refused_before_anything_runs(args, words):
     _one_line_exit_2(_cli(*args), *words)

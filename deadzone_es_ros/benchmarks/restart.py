@@ -41,7 +41,9 @@ def add_arguments(parser) -> None:
 
 def _check(args) -> list[str]:
     from ..cli.errors import CliError
+    from ..cli.verbs._common import check_output
 
+    check_output(args.json, "--json")
     nodes = [n.strip() for n in args.nodes.split(",") if n.strip()]
     unknown = [n for n in nodes if n not in OUTPUT_OF]
     if unknown or not nodes:
