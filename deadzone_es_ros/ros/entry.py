@@ -32,7 +32,27 @@ def _launch(node: str, module: str) -> None:
         sys.exit(0)
     from importlib import import_module
 
-    sys.exit(import_module(module).main() or 0)
+    try:
+        status = import_module(module).main() or 0
+    except SystemExit as exc:
+        status = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    exit_now(status)
+
+
+def exit_now(status: int) -> None:
+    """End the node process with ``status`` once its stop is done (report written, bag closed,
+    DDS torn down or given up on), without interpreter finalization: that tears the remaining
+    rclpy and Fast DDS objects down from the garbage collector, where no watchdog thread can
+    run any more, and once kept a stopped controller alive for over 30 s after its orchestrator
+    was SIGKILLed (CI)."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)
 
 
 def plant() -> None:
