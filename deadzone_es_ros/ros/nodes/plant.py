@@ -91,9 +91,9 @@ class PlantNode(Node):
         self.u_gate = InputGate(self, _U.name, self.mode == "lockstep", "motor off (u = 0)")
         # Real time: the loop thread takes every u that has arrived just before it applies one
         # (_take_commands), as a robot driver reads its command buffer on its own clock; the
-        # executor leaves this reader alone. It used to wait for the executor to hand u over,
-        # and after a SIGSTOP/SIGCONT of the plant the middleware once stopped signalling the
-        # reader while u kept arriving: the stale u tipped the robot over (CI).
+        # executor leaves this reader alone, and the reader is best effort (command_reader_qos:
+        # after a SIGSTOP/SIGCONT of the plant a reliable one held every later u back behind a
+        # lost sample, and the stale u tipped the robot over, CI).
         self._take_lock = threading.Lock()        # one taker at a time (executors other than lean take too)
         self._wall_offset_ns = time.time_ns() - time.monotonic_ns()
         callback = self._on_u_taken_by_executor if self.mode == "realtime" else self.on_u
