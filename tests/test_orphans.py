@@ -177,7 +177,11 @@ GRAPH_SCRIPT = textwrap.dedent("""
     if reason != "done":
         sys.exit(5)
     print("graph matched, running", file=sys.stderr, flush=True)
-    if how == "exception":
+    if how == "exception":              # once the test has seen the nodes running
+        import os, time
+        deadline = time.monotonic() + 120
+        while not os.path.exists(os.path.join(log_dir, "raise-now")) and time.monotonic() < deadline:
+            time.sleep(0.02)
         raise RuntimeError("a bug in the orchestrating script")
     graph.run()
 """ % LONG_T_END)
@@ -209,6 +213,7 @@ def test_a_graph_holding_process_killed_by_sigkill_leaves_no_node_behind(tmp_pat
 
 def test_an_exception_in_a_graph_holding_process_stops_its_nodes_before_it_exits(tmp_path, reaper):
     proc, pids, stderr = start_graph_script(tmp_path, 66, "exception", reaper)
+    (tmp_path / "logs" / "raise-now").touch()      # the nodes were seen running: now the bug strikes
     status = proc.wait(timeout=3 * DEADLINE_S)
     assert status == 1 and "a bug in the orchestrating script" in stderr.read_text()
     # the finalizer at interpreter exit stopped them (SIGINT, SIGKILL after the grace period)
