@@ -22,6 +22,7 @@ import os
 import re
 import statistics
 import tempfile
+import threading
 import time
 
 #: node -> the output whose first sample from the new process marks its rejoining
@@ -65,19 +66,52 @@ def _wait(condition, timeout_s: float, what: str):
         time.sleep(0.005)
 
 
-def restart_once(g, node: str, timeout_s: float = 60.0) -> dict:
+class WriterStamps:
+    """A reader per output topic on the observer's node (its executor runs the callbacks) that
+    keeps each sample's receive time and its writer's source timestamp: the benchmark's own,
+    so the observer every graph run has keeps its per-message cost."""
+
+    def __init__(self, g):
+        from ..core.topology import BY_NAME
+        from ..ros.message_types import message_class
+        from ..ros.qos import topic_qos
+
+        self.lock = threading.Lock()
+        self.samples: dict[str, list[tuple[float, int]]] = {topic: [] for topic in set(OUTPUT_OF.values())}
+        for topic, kept in self.samples.items():
+            g.observer.node.create_subscription(message_class(BY_NAME[topic].type), g.observer.resolved[topic],
+                                                self._keeper(kept), topic_qos(topic), raw=True)
+
+    def _keeper(self, kept: list):
+        def callback(data, info):
+            with self.lock:
+                kept.append((time.monotonic(), info.get("source_timestamp", 0)))
+        return callback
+
+    def count(self, topic: str) -> int:
+        with self.lock:
+            return len(self.samples[topic])
+
+    def first_after(self, topic: str, wall_ns: int, start: int = 0) -> float | None:
+        """Receive time (monotonic s) of the first ``topic`` sample, from index ``start`` on,
+        that its writer stamped after ``wall_ns`` (system clock): a restarted node's first."""
+        with self.lock:
+            return next((t for t, stamp in self.samples[topic][start:] if stamp > wall_ns), None)
+
+
+def restart_once(g, stamps: WriterStamps, node: str, timeout_s: float = 60.0) -> dict:
     """Restart ``node`` of the running graph ``g``; the rejoin times in seconds (see the module)."""
     obs = g.observer
     topic = OUTPUT_OF[node]
     _wait(lambda: all(obs.count(t) > 0 for t in ("/theta", "/u")), timeout_s, "the loop running")
     before = {t: obs.count(t) for t in ("/theta", "/u")}
     _wait(lambda: all(obs.count(t) >= before[t] + 50 for t in before), timeout_s, "the loop running")
-    known = obs.count(topic)
+    known = stamps.count(topic)
     log_offset = len(g.log_text(node))
     gone, gone_wall = time.monotonic(), time.time()
     g.restart(node)                        # SIGKILL, reaped, the same command again
     # the new process's first sample: the first its writer stamped after the kill
-    first = _wait(lambda: obs.first_published_after(topic, int(gone_wall * 1e9), known), timeout_s,
+    first = _wait(lambda: stamps.first_after(topic, int(gone_wall * 1e9), known), timeout_s,
                   f"{node}'s first {topic}")
     counts = {t: obs.count(t) for t in ("/theta", "/u")}
     _wait(lambda: all(obs.count(t) >= counts[t] + 10 for t in counts), timeout_s, "the loop closed")
@@ -104,9 +138,11 @@ def main(args) -> int:
                   mode="realtime", log_dir=logs, match_timeout=120.0)
         g.start()
         try:
+            stamps = WriterStamps(g)
+            _wait(lambda: all(stamps.count(OUTPUT_OF[n]) for n in nodes), 120.0, "the benchmark's readers matched")
             for node in nodes:
                 for _ in range(args.repeats):
-                    row = restart_once(g, node)
+                    row = restart_once(g, stamps, node)
                     rows.append(row)
                     up = "n/a" if row["up_s"] is None else f"{row['up_s']:.2f} s"
                     print(f"restart {node:16s}: up {up}, first output {row['first_output_s']:.2f} s, "

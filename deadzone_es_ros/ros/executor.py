@@ -49,6 +49,29 @@ def lean_supported() -> bool:
     return rclpy_version().startswith(SUPPORTED_RCLPY)
 
 
+def take_queued(sub, drain: bool = True) -> int:
+    """Take the queued messages of subscription ``sub`` (one, or all with ``drain``) and run its
+    callback on each, oldest first, in the calling thread. Returns how many. The executor's way
+    of handling a ready subscription, and the real-time plant's way of reading /u at a tick."""
+    handled = 0
+    while True:
+        try:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        except InvalidHandle:
+            break
+        if taken is None:
+            break
+        if sub._callback_type is Subscription.CallbackType.MessageOnly:
+            sub.callback(taken[0])
+        else:
+            sub.callback(*taken)
+        handled += 1
+        if not drain:
+            break
+    return handled
+
+
 class LeanExecutor(SingleThreadedExecutor):
     """SingleThreadedExecutor that keeps one wait set and rebuilds it only when entities change.
 
@@ -120,31 +143,10 @@ class LeanExecutor(SingleThreadedExecutor):
                                         len(services), events, self._context.handle)
 
     def spin(self) -> None:
-        # Never an unbounded wait: a wake-up lost in the middleware (seen once in a suite run after
-        # a SIGSTOP/SIGCONT of the real-time plant, whose executor then waits on /u alone) is
-        # recovered by the next wait, which finds the pending message at once.
+        # Never an unbounded wait: every EVENT_POLL_S at the latest spin_once polls the event
+        # handlers and, after a wait that found nothing, takes what the middleware holds unsignalled.
         while self._context.ok() and not self._is_shutdown:
             self.spin_once(timeout_sec=EVENT_POLL_S)
-
-    def _take(self, sub, drain: bool) -> int:
-        """Take and handle the queued messages of ``sub`` (one, or all with ``drain``)."""
-        handled = 0
-        while True:
-            try:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            except InvalidHandle:
-                break
-            if taken is None:
-                break
-            if sub._callback_type is Subscription.CallbackType.MessageOnly:
-                sub.callback(taken[0])
-            else:
-                sub.callback(*taken)
-            handled += 1
-            if not drain:
-                break
-        return handled
 
     def _unsignalled(self, sub) -> None:
         """Count a message found by the poll, not by the wait; say so once per topic."""
@@ -214,14 +216,14 @@ class LeanExecutor(SingleThreadedExecutor):
         drain = self.drain
         ready_subs = ws.get_ready_entities("subscription")
         for pointer in ready_subs:
-            self._take(subs[pointer], drain)
+            take_queued(subs[pointer], drain)
         if poll_events and not ready_subs and not ready_timers and not ready_guards:
             # The wait timed out with nothing ready: a message the middleware holds without
-            # having signalled it is taken here, within EVENT_POLL_S. Seen after a SIGSTOP/SIGCONT
-            # of the real-time plant, whose /u reader then stayed unsignalled while u kept
-            # arriving: the stale u tipped the robot over.
+            # having signalled it is taken here, within EVENT_POLL_S. Seen (counted by this poll)
+            # on the real-time plant's /u after a SIGSTOP/SIGCONT; what tipped the robot over
+            # there was a reliable reader's in-order hold-up (qos.command_reader_qos).
             for sub in subs.values():
-                if self._take(sub, True):
+                if take_queued(sub, True):
                     self._unsignalled(sub)
         for gc in self._node_guards:
             if gc.handle.pointer in ready_guards and gc.callback is not None:

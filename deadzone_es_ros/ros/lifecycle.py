@@ -23,6 +23,7 @@ from rclpy.node import Node
 from ..core.errors import ConfigError
 from .environment import PARENT_PID_ENV, REPORT_DIR_ENV
 from .executor import make_executor
+from .realtime import proc_stat_fields
 
 
 
@@ -153,12 +154,12 @@ def lockstep_peers(node: Node, publishers: Iterable[tuple[Any, Iterable[str]]]) 
 
 def process_age_s() -> float | None:
     """Seconds since this process started (Linux /proc, 10 ms resolution); None elsewhere."""
+    fields = proc_stat_fields()
     try:
-        with open("/proc/self/stat", encoding="ascii") as fh:
-            start_ticks = int(fh.read().rsplit(")", 1)[1].split()[19])
+        start_ticks = int(fields[19])
         with open("/proc/uptime", encoding="ascii") as fh:
             uptime = float(fh.read().split()[0])
-    except (OSError, ValueError, IndexError):
+    except (TypeError, OSError, ValueError, IndexError):
         return None
     return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
 

@@ -251,6 +251,17 @@ def _why(exc: BaseException) -> str:
     return str(exc) or type(exc).__name__
 
 
+def proc_stat_fields(pid: int | str = "self") -> list[str] | None:
+    """The fields of ``/proc/<pid>/stat`` after the command name (field 3, the state, is
+    index 0), or None where there is no such file (not Linux, or the process is gone). The name
+    may hold spaces and parentheses: the fields start after its last ")"."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return fh.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+
+
 def lower_priority(nice: int) -> str:
     """Run every thread of this process (and those it starts later, which inherit it) at
     ``nice`` (0–19, ``setpriority`` per thread: Linux keeps a nice value per thread): for a
@@ -258,10 +269,7 @@ def lower_priority(nice: int) -> str:
     real-time run, whose deep reader queues let it catch up later. One line says what was done."""
     if nice <= 0:
         return "normal priority (nice 0)"
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]                              # not Linux: the calling thread only
+    tids = RealOs().threads()                   # not Linux: [0], the calling thread only
     try:
         for tid in tids:
             os.setpriority(os.PRIO_PROCESS, tid, nice)

@@ -32,6 +32,7 @@ from ...core.dead_zone import dead_zone
 from ...core.loop import build_plant
 from ...core.summary import Histogram
 from ...core.topology import BY_NAME, readers
+from ..executor import take_queued
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
@@ -94,9 +95,9 @@ class PlantNode(Node):
         # executor leaves this reader alone, and the reader is best effort (command_reader_qos:
         # after a SIGSTOP/SIGCONT of the plant a reliable one held every later u back behind a
         # lost sample, and the stale u tipped the robot over, CI).
-        self._take_lock = threading.Lock()        # one taker at a time (executors other than lean take too)
+        self._take_lock = threading.Lock()        # on_u one caller at a time (executors other than lean take too)
         self._wall_offset_ns = time.time_ns() - time.monotonic_ns()
-        callback = self._on_u_taken_by_executor if self.mode == "realtime" else self.on_u
+        callback = self._on_u_realtime if self.mode == "realtime" else self.on_u
         self.sub_u = self.u_gate.subscription = self.create_subscription(Float64, _U.relative, callback,
                                                                          command_reader_qos(_U.name, self.mode))
         if self.mode == "realtime":
@@ -176,19 +177,11 @@ class PlantNode(Node):
     def _take_commands(self) -> int:
         """Real time, loop thread, just before a tick applies u: handle every u that has arrived
         since the last tick, in arrival order (the newest is applied). Returns how many."""
-        sub = self.sub_u
-        taken_count = 0
-        with self._take_lock:
-            while True:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is None:
-                    return taken_count
-                self.on_u(*taken)
-                taken_count += 1
+        return take_queued(self.sub_u)
 
-    def _on_u_taken_by_executor(self, msg: Float64, info):
-        """Real time under an executor that takes /u too (not the lean one): one taker at a time."""
+    def _on_u_realtime(self, msg: Float64, info):
+        """Real time: on_u one caller at a time (the loop thread, and an executor other than the
+        lean one, which takes /u too)."""
         with self._take_lock:
             self.on_u(msg, info)
 

@@ -97,8 +97,6 @@ class Observer:
         self.values: dict[str, list[float]] = {topic.series: [] for topic in topics if topic.series}
         self.stamps: list[int] = []
         self.sequences = {topic.name: SequenceTracker() for topic in topics}
-        #: topic -> the writer's source timestamp (system clock ns) of each message, as received
-        self.source_stamps: dict[str, list[int]] = {topic.name: [] for topic in topics}
         self.last_clock_s = None
         self.sim_receipts: dict[str, list] = {}      # topic -> [n, first sim s, last sim s]
         self.subscriptions = {}
@@ -137,7 +135,6 @@ class Observer:
         self.counts[topic] += 1
         self.times[topic].append(time.monotonic())
         self.sequences[topic].register(info.get("publication_sequence_number") if info else None)
-        self.source_stamps[topic].append(info.get("source_timestamp", 0) if info else 0)
         clock = self.last_clock_s
         if clock is not None:
             entry = self.sim_receipts.get(topic)
@@ -164,16 +161,6 @@ class Observer:
 
     def count(self, topic: str) -> int:
         return self.counts[topic]
-
-    def first_published_after(self, topic: str, wall_ns: int, start: int = 0) -> float | None:
-        """Receive time (monotonic s) of the first ``topic`` message (from index ``start`` on)
-        that its writer stamped after ``wall_ns`` (system clock): e.g. a restarted node's first."""
-        with self.lock:
-            stamps, times = self.source_stamps[topic], self.times[topic]
-            for index in range(start, len(stamps)):
-                if stamps[index] > wall_ns:
-                    return times[index]
-        return None
 
     def published(self, topic: str) -> int:
         """How many messages ``topic``'s publisher has sent, as far as known here: its last
