@@ -15,6 +15,9 @@ class _Logger:
     def warning(self, text):
         self.lines.append(("warning", text))
 
+    def info(self, text):
+        self.lines.append(("info", text))
+
 
 class _Node:
     def __init__(self):
@@ -108,3 +111,16 @@ def test_lockstep_admits_only_the_next_sequence_number():
     gate = InputGate(_Node(), "/u", lockstep=True, hold="")
     assert [gate.admit({"publication_sequence_number": n}) for n in (1, 2, 1, 3, 7, 4)] == \
         [True, True, False, True, False, True]
+
+
+def test_the_first_admitted_message_is_said_in_the_log_once():
+    gate, clock = _gate(publishers=2)
+    _feed(gate, clock, [1, 2, 3])                      # one sequence: admitted
+    _feed(gate, clock, [1, 4, 2, 5])                   # a second sequence interleaving: more, refused
+    said = [text for level, text in gate._node.logger.lines if level == "info"]
+    assert said == ["/u: first message received"]
+
+    lockstep = InputGate(_Node(), "/u", lockstep=True, hold="motor off")
+    assert lockstep.admit({"publication_sequence_number": 7}) and not lockstep.admit(
+        {"publication_sequence_number": 9})
+    assert [t for lv, t in lockstep._node.logger.lines if lv == "info"] == ["/u: first message received"]

@@ -7,6 +7,9 @@ For every restart it prints, measured from the kill:
 
 * **up**: when the new process says it is up (its "up … s after the process started" log
   line: interpreter, imports, the node's set-up), read from the node's log;
+* **first input**: when the new process admits its first message of the input that closes its
+  loop (the plant's u, the controller's measurement, the seeker's θ), read from its
+  "first message received" log line: up + the discovery of the writer it reads;
 * **first output**: when the orchestrator's observer receives the new process's first sample
   of its output (the plant's θ, the controller's u, the seeker's δ̂: the first one its writer
   stamped after the kill), i.e. up + discovery + the first step it answers;
@@ -28,7 +31,14 @@ import time
 #: node -> the output whose first sample from the new process marks its rejoining
 OUTPUT_OF = {"plant": "/theta", "controller": "/u", "extremum_seeker": "/delta_hat"}
 
-_UP_LINE = re.compile(r"\[(\d+\.\d+)\] \[[^\]]+\]: up ([0-9.]+) s after the process started")
+#: node -> the input whose first message the new process admits closes its loop
+INPUT_OF = {"plant": "/u", "controller": "/measurement", "extremum_seeker": "/theta"}
+
+
+def _logged_at(pattern: str, text: str) -> float | None:
+    """The wall time (s) of the first log line ``[stamp] [node]: <pattern>`` in ``text``."""
+    match = re.search(r"\[(\d+\.\d+)\] \[[^\]]+\]: " + pattern, text)
+    return float(match.group(1)) if match else None
 
 
 def add_arguments(parser) -> None:
@@ -116,11 +126,12 @@ def restart_once(g, stamps: WriterStamps, node: str, timeout_s: float = 60.0) ->
     counts = {t: obs.count(t) for t in ("/theta", "/u")}
     _wait(lambda: all(obs.count(t) >= counts[t] + 10 for t in counts), timeout_s, "the loop closed")
     closed = time.monotonic()
-    up = None
-    match = _UP_LINE.search(g.log_text(node)[log_offset:])
-    if match:
-        up = float(match.group(1)) - gone_wall
-    return {"node": node, "up_s": up, "first_output_s": first - gone, "loop_closed_s": closed - gone}
+    log = g.log_text(node)[log_offset:]
+    up = _logged_at(r"up [0-9.]+ s after the process started", log)
+    heard = _logged_at(re.escape(f"{INPUT_OF[node]}: first message received"), log)
+    return {"node": node, "up_s": None if up is None else up - gone_wall,
+            "first_input_s": None if heard is None else heard - gone_wall,
+            "first_output_s": first - gone, "loop_closed_s": closed - gone}
 
 
 def main(args) -> int:
@@ -144,9 +155,10 @@ def main(args) -> int:
                 for _ in range(args.repeats):
                     row = restart_once(g, stamps, node)
                     rows.append(row)
-                    up = "n/a" if row["up_s"] is None else f"{row['up_s']:.2f} s"
-                    print(f"restart {node:16s}: up {up}, first output {row['first_output_s']:.2f} s, "
-                          f"loop closed {row['loop_closed_s']:.2f} s", flush=True)
+                    up, heard = (("n/a" if row[key] is None else f"{row[key]:.2f} s")
+                                 for key in ("up_s", "first_input_s"))
+                    print(f"restart {node:16s}: up {up}, first {INPUT_OF[node]} {heard}, first output "
+                          f"{row['first_output_s']:.2f} s, loop closed {row['loop_closed_s']:.2f} s", flush=True)
         finally:
             result = g.stop()
     summary = {}

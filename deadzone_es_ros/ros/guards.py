@@ -122,8 +122,18 @@ class InputGate:
         self._last_at = 0.0                        # when the current sequence was last heard of
         self._switched_from: int | None = None     # where the previous sequence stopped
         self._switched_at = 0.0                    # when the previous sequence was last heard of
+        self.heard = False                         # a message admitted yet (said once in the log)
 
     def admit(self, info) -> bool:
+        """Whether the node acts on this message (see the class); the first one admitted is said
+        in the log, so a restart's rejoining can be read from it (``bench restart``)."""
+        admitted = self._admit(info)
+        if admitted and not self.heard:
+            self.heard = True
+            self._node.get_logger().info(f"{self.topic}: first message received")
+        return admitted
+
+    def _admit(self, info) -> bool:
         if self.lockstep:
             sequence = sequence_number(info)
             if sequence and self._last is not None and sequence != self._last + 1:
