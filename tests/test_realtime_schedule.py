@@ -8,7 +8,8 @@ import errno
 import numpy as np
 import pytest
 
-from deadzone_es_ros.ros.realtime import GcSafePoint, PeriodicSchedule, absolute_sleeper, configure_realtime
+from deadzone_es_ros.ros.realtime import (AnswerCollector, GcSafePoint, PeriodicSchedule, absolute_sleeper,
+                                          configure_realtime)
 
 MS = 1_000_000
 
@@ -151,6 +152,25 @@ def test_the_gc_safe_point_collects_the_generation_cpython_would(counts, expecte
     point = GcSafePoint(threshold=700, gc_module=fake)
     assert point() == bool(expected)
     assert fake.collected == expected and point.collections == len(expected)
+
+
+def test_the_gc_safe_point_keeps_its_longest_collection():
+    ticks = iter([0, 2_500_000, 10_000_000, 10_400_000])        # ns: a 2.5 ms and a 0.4 ms collection
+    point = GcSafePoint(threshold=700, gc_module=FakeGc((700, 0, 0)), clock=lambda: next(ticks))
+    assert point() and point()
+    assert point.longest_us == 2500.0 and point.collections == 2
+
+
+def test_an_answering_node_collects_after_an_answer_and_from_its_timer_only_when_idle():
+    now = [0.0]
+    fake = FakeGc((700, 0, 0))
+    collector = AnswerCollector(idle_s=1.0, clock=lambda: now[0], point=GcSafePoint(gc_module=fake))
+    now[0] = 0.5
+    assert collector.answered() and fake.collected == [0]      # an answer is out: collect now
+    now[0] = 1.2
+    assert not collector.idle()                               # answered 0.7 s ago: the timer leaves it
+    now[0] = 1.6
+    assert collector.idle() and collector.collections == 2   # no input for 1.1 s: the timer collects
 
 
 class FakeOs:

@@ -13,6 +13,9 @@
    received by the plant: the reception stamp of its reader, since the plant takes u at each tick), each as p50/p90/p99/p99.9/max; late controls, missed steps, what
    ``configure_realtime`` could do in each node; ``--histogram FILE`` plots the distributions
    (log-scale counts, goal lines at 0.5 ms and 1 ms). ``--realtime-only`` skips parts 1 and 2.
+   As a soak (``--realtime-seconds 600``): the resident memory of every process, sampled every
+   10 s (its growth after the first minute), and the bag's count per topic against what the
+   publishing node says it published (recorded = published).
 """
 
 from __future__ import annotations
@@ -173,6 +176,46 @@ def _dist(values_us) -> dict:
     return {**{f"p{q}": float(np.percentile(v, q)) for q in _QS}, "max": float(v.max()), "n": int(v.size)}
 
 
+def rss_kib(pid: int) -> int | None:
+    """Resident memory of process ``pid`` [KiB] (Linux /proc); None where it cannot be read."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def rss_summary(samples: list[tuple[float, int]], settle_s: float = 60.0) -> dict:
+    """First, last and largest RSS [KiB] of ``(t, kib)`` samples and the growth [KiB/min] of a
+    straight line fitted to those after ``settle_s`` (start-up allocations; all of them in a
+    shorter run)."""
+    if not samples:
+        return {"first_kib": None, "last_kib": None, "max_kib": None, "growth_kib_per_min": None,
+                "fit_from_s": None, "n": 0}
+    t = np.array([s[0] for s in samples], dtype=float)
+    kib = np.array([s[1] for s in samples], dtype=float)
+    settled = t >= settle_s if (t >= settle_s).sum() >= 3 else np.ones_like(t, dtype=bool)
+    growth = float(np.polyfit(t[settled], kib[settled], 1)[0] * 60) if settled.sum() >= 2 else None
+    return {"first_kib": int(kib[0]), "last_kib": int(kib[-1]), "max_kib": int(kib.max()),
+            "growth_kib_per_min": growth, "fit_from_s": float(t[settled][0]), "n": int(t.size)}
+
+
+def recorded_vs_published(bag_path: str, reports: dict) -> dict:
+    """``{topic: {"recorded": n, "published": m}}`` for every topic a node says it published
+    (its report's ``published``) against the bag's count."""
+    from ..io.bag import BagReader
+
+    recorded = {name: info.count for name, info in BagReader(bag_path).topics().items()}
+    out = {}
+    for report in reports.values():
+        for topic, count in (report.get("published") or {}).items():
+            out[topic] = {"recorded": recorded.get(topic, 0), "published": int(count)}
+    return dict(sorted(out.items()))
+
+
 def realtime_run(configs, seconds: float, record: bool = True, overrides: dict | None = None) -> dict:
     """The real-time graph for ``seconds`` of wall time (recorder on unless ``record`` is False),
     with a progress line every 10 s; the distributions it measured."""
@@ -184,8 +227,19 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
     bag_dir = tempfile.mkdtemp(prefix="bench-graph-bag-") if record else None
     params = {"simulation.t_end": 10 * seconds + 100, **(overrides or {})}
     started = time.monotonic()
+    memory: dict[str, list[tuple[float, int]]] = {}
+
+    def sample_memory(graph):
+        now = time.monotonic() - started
+        pids = {name: proc.pid for name, proc in graph.processes.items() if proc.poll() is None}
+        pids["orchestrator"] = os.getpid()
+        for name, pid in pids.items():
+            kib = rss_kib(pid)
+            if kib is not None:
+                memory.setdefault(name, []).append((now, kib))
 
     def progress(graph):
+        sample_memory(graph)
         print(f"bench graph: real time {time.monotonic() - started:.0f}/{seconds:.0f} s, "
               f"{graph.observer.count('/theta')} θ msgs", file=sys.stderr, flush=True)
 
@@ -200,7 +254,9 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
                                                 switch_interval=1e-4).lines
             started = time.monotonic()
             reason = graph.run(wall_duration=seconds, progress=progress, progress_interval=10.0)
+            sample_memory(graph)
             result = graph.stop()
+        recording = recorded_vs_published(os.path.join(bag_dir, "bag"), result.reports) if bag_dir else {}
     finally:
         if bag_dir:
             shutil.rmtree(bag_dir, ignore_errors=True)
@@ -208,6 +264,7 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
     periods = np.diff(result.observed.receive_times["/theta"])
     jitter_us = np.abs(periods - ts) * 1e6
     plant = result.reports.get("plant", {})
+    controller = result.reports.get("controller", {})
     # what configure_realtime did in each node: its "real time: ..." lines (one per measure) in the node's log
     setups = {name: [line.split("]: real time: ", 1)[1] for line in log.splitlines() if "]: real time: " in line]
               for name, log in result.logs.items()}
@@ -220,9 +277,12 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
             "send_period_jitter_us": plant.get("send_period_jitter_us"),
             "tick_lateness_us": plant.get("tick_lateness_us"),
             "control_latency_us": plant.get("control_latency_us", {}), "late_controls": plant.get("late_controls"),
+            "controller_answer_us": controller.get("answer_us"),
             "missed_steps": plant.get("missed_steps"), "watchdog_trips": plant.get("watchdog_trips"),
             "gc_collections": plant.get("gc_collections"),
             "plant_steps": plant.get("ticks"), "exit_codes": result.exit_codes, "realtime_setup": setups,
+            "rss": {name: rss_summary(samples) for name, samples in sorted(memory.items())},
+            "recorded_vs_published": recording,
             "_theta_jitter_samples_us": jitter_us, "_plant_histograms": plant.get("histograms", {})}
 
 
@@ -380,8 +440,23 @@ def _print_realtime(rt: dict) -> None:
     print(f"/theta period jitter, send side    : {_dist_line(rt['send_period_jitter_us'])}")
     print(f"plant tick lateness vs t0 + k Ts   : {_dist_line(rt['tick_lateness_us'])}")
     print(f"control latency                    : {_dist_line(rt['control_latency_us'])}")
+    if rt.get("controller_answer_us"):
+        print(f"  of it, the controller's answer   : {_dist_line(rt['controller_answer_us'])} "
+              "(measurement received → u published)")
     print(f"late controls {rt['late_controls']} of {rt['plant_steps']} steps, missed steps {rt['missed_steps']}, "
           f"watchdog trips {rt['watchdog_trips']}, plant GC collections at the safe point {rt['gc_collections']}")
+    for name, m in (rt.get("rss") or {}).items():
+        growth = m["growth_kib_per_min"]
+        print(f"RSS {name:16s}: {_fmt(m['first_kib'] and m['first_kib'] / 1024, ' MiB')} -> "
+              f"{_fmt(m['last_kib'] and m['last_kib'] / 1024, ' MiB')} (max "
+              f"{_fmt(m['max_kib'] and m['max_kib'] / 1024, ' MiB')}; "
+              f"{'n/a' if growth is None else f'{growth:+.1f}'} KiB/min fitted from {_fmt(m['fit_from_s'], ' s', 0)} on, "
+              f"{m['n']} samples)")
+    recording = rt.get("recorded_vs_published") or {}
+    if recording:
+        lost = {t: c for t, c in recording.items() if c["recorded"] != c["published"]}
+        print("recorded / published: " + ", ".join(f"{t} {c['recorded']}/{c['published']}" for t, c in recording.items())
+              + ("  [all recorded]" if not lost else f"  [DIFFERENT: {', '.join(lost)}]"))
     for node, lines in sorted((rt.get("realtime_setup") or {}).items()):
         print(f"configure_realtime ({node}): " + "; ".join(lines or []))
 

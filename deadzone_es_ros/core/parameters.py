@@ -120,8 +120,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "permitted (CAP_IPC_LOCK or a memlock limit); false = off (the default)", nodes=_ALL),
     ParameterSpec("realtime.gc", "string", "freeze",
                   "real time: garbage collector: freeze = gc.freeze() after start-up (start-up objects are "
-                  "never scanned again) and, in the plant, automatic collection off with a collection after "
-                  "each step, long before the next deadline; default = Python's collector untouched",
+                  "never scanned again) and automatic collection off: the plant collects after each step, "
+                  "the controller and the seeker after each answer, long before the next input; "
+                  "default = Python's collector untouched",
                   choices=("freeze", "default"), nodes=_ALL),
     ParameterSpec("realtime.switch_interval", "double", 0.0001,
                   "real time: GIL switch interval [s] (sys.setswitchinterval): how long a thread holding the "

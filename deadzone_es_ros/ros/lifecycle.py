@@ -23,7 +23,7 @@ from rclpy.node import Node
 from ..core.errors import ConfigError
 from .environment import PARENT_PID_ENV, REPORT_DIR_ENV
 from .executor import make_executor
-from .realtime import proc_stat_fields
+from .realtime import AnswerCollector, configure_node_realtime, proc_stat_fields
 
 
 
@@ -150,6 +150,22 @@ def lockstep_peers(node: Node, publishers: Iterable[tuple[Any, Iterable[str]]]) 
     text = node.get_parameter("observer_nodes").value or ""
     observers = tuple(name.strip() for name in text.split(",") if name.strip())
     return {pub: tuple(subscribers) + observers for pub, subscribers in publishers if pub is not None}
+
+
+def start_answer_collector(node, idle_s: float = 1.0) -> AnswerCollector | None:
+    """Real time, for a node that answers an input (controller, seeker): its ``realtime.*``
+    measures (:func:`configure_node_realtime`) and, with ``realtime.gc`` freeze, garbage
+    collection after each answer instead of automatic (:class:`AnswerCollector`; a steady timer
+    collects when no input came for ``idle_s``). The collector, or None with ``realtime.gc`` default."""
+    from rclpy.clock import Clock, ClockType
+
+    answers = node.config.parameters["realtime.gc"] == "freeze"
+    configure_node_realtime(node, loop_gc="after each answer" if answers else False)
+    if not answers:
+        return None
+    collector = AnswerCollector(idle_s)
+    node.create_timer(idle_s, collector.idle, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    return collector
 
 
 def process_age_s() -> float | None:

@@ -9,8 +9,9 @@ so the logic is tested without wall-clock time.
 
 :func:`configure_realtime` — what a node process may do to be on time, each only where the OS
 permits: SCHED_FIFO at a priority, CPU affinity, ``mlockall``, garbage-collector control
-(``gc.freeze()`` after start-up; the plant's loop also turns automatic collection off and
-collects at a safe point after each step, :class:`GcSafePoint`) and a short GIL switch interval.
+(``gc.freeze()`` after start-up, then automatic collection off: the plant collects at a safe
+point after each step, :class:`GcSafePoint`, the controller and the seeker after each answer,
+:class:`AnswerCollector`) and a short GIL switch interval.
 It reports, one line each, what it did and what it could not do and why.
 """
 
@@ -162,18 +163,50 @@ class GcSafePoint:
     (``gc.disable()``) and :meth:`__call__` collects the youngest generation once it holds
     ``threshold`` objects, older ones as often as CPython would (every 10th)."""
 
-    def __init__(self, threshold: int = 700, gc_module=gc):
+    def __init__(self, threshold: int = 700, gc_module=gc, clock: Callable[[], int] = time.perf_counter_ns):
         self.threshold = threshold
         self.gc = gc_module
+        self.clock = clock
         self.collections = 0
+        self.longest_us = 0.0          # the longest collection (it is where a step or answer waits)
 
     def __call__(self) -> bool:
         c0, c1, c2 = self.gc.get_count()
         if c0 < self.threshold:
             return False
+        started = self.clock()
         self.gc.collect(2 if c2 >= 10 else 1 if c1 >= 10 else 0)
+        self.longest_us = max(self.longest_us, (self.clock() - started) / 1e3)
         self.collections += 1
         return True
+
+
+class AnswerCollector:
+    """Garbage collection for a node that answers an input (controller, seeker, real time): right
+    after an answer is published (:meth:`answered`; the next input is a period away), never in
+    the middle of one: a full collection in the controller was measured at 14.6 ms, longer than
+    the period, so it made late controls. With no input for ``idle_s`` (the plant gone) the
+    node's timer collects instead (:meth:`idle`), so a waiting node still frees its cycles."""
+
+    def __init__(self, idle_s: float = 1.0, clock: Callable[[], float] = time.monotonic, point: GcSafePoint | None = None):
+        self.point = point or GcSafePoint()
+        self.idle_s = idle_s
+        self._clock = clock
+        self._last = clock()
+
+    def answered(self) -> bool:
+        self._last = self._clock()
+        return self.point()
+
+    def idle(self) -> bool:
+        """For a timer every ``idle_s``: collect only if no answer came for that long."""
+        if self._clock() - self._last < self.idle_s:
+            return False
+        return self.point()
+
+    @property
+    def collections(self) -> int:
+        return self.point.collections
 
 
 # -- configure_realtime --------------------------------------------------------------------------
@@ -279,7 +312,7 @@ def lower_priority(nice: int) -> str:
 
 
 def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = False, gc_mode: str = "freeze",
-                       switch_interval: float = 0.0, loop_gc: bool = False, log: Callable[[str], None] | None = None,
+                       switch_interval: float = 0.0, loop_gc: bool | str = False, log: Callable[[str], None] | None = None,
                        system: RealOs | None = None) -> RealtimeReport:
     """Apply the real-time measures a node asks for, each only where the OS permits, and say in
     one line each (``log``) what was done and what was refused and why; never raises for a
@@ -287,7 +320,8 @@ def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = Fal
     of the process (threads started later inherit it); ``cpu`` ≥ 0: pin them to that CPU;
     ``lock_memory``: mlockall(MCL_CURRENT | MCL_FUTURE); ``gc_mode`` "freeze": ``gc.freeze()``
     (start-up objects are never scanned again) and, with ``loop_gc``, automatic collection off
-    (the caller's loop collects at a safe point, :class:`GcSafePoint`); ``switch_interval`` > 0:
+    (the caller collects at a safe point, :class:`GcSafePoint`; a string says where, for the
+    log); ``switch_interval`` > 0:
     ``sys.setswitchinterval``. Call it at the end of start-up."""
     system = system or RealOs()
     report = RealtimeReport()
@@ -348,7 +382,7 @@ def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = Fal
         if loop_gc:
             system.gc_disable()
             report.add("gc", True, f"gc.freeze() of {frozen} start-up objects; automatic collection off, "
-                                   "the loop collects after each step")
+                                   f"collected {loop_gc if isinstance(loop_gc, str) else 'after each step'}")
         else:
             report.add("gc", True, f"gc.freeze() of {frozen} start-up objects")
     else:
@@ -367,9 +401,8 @@ def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = Fal
     return report
 
 
-def configure_node_realtime(node, loop_gc: bool = False) -> RealtimeReport:
-    """:func:`configure_realtime` with a node's ``realtime.*`` parameters, logging to its logger
-    (controller, seeker: no loop of their own, so the collector stays automatic after the freeze)."""
+def configure_node_realtime(node, loop_gc: bool | str = False) -> RealtimeReport:
+    """:func:`configure_realtime` with a node's ``realtime.*`` parameters, logging to its logger."""
     params = node.config.parameters
     report = configure_realtime(priority=params["realtime.priority"], cpu=params["realtime.cpu"],
                                 lock_memory=params["realtime.lock_memory"], gc_mode=params["realtime.gc"],

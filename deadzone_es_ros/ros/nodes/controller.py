@@ -8,6 +8,7 @@ predictive estimator form fits the graph (u(k) is produced before y(k) exists).
 
 from __future__ import annotations
 
+import time
 from collections import deque
 
 import numpy as np
@@ -17,12 +18,13 @@ from std_msgs.msg import Float64
 
 from ...core.errors import ConfigError
 from ...core.loop import build_controller
+from ...core.summary import Histogram
 from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck, within
-from ..lifecycle import lockstep_peers, main_for, wait_until_matched
+from ..lifecycle import lockstep_peers, main_for, start_answer_collector, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
-from ..realtime import configure_node_realtime
+from ..realtime import AnswerCollector
 
 _MEASUREMENT, _DELTA, _U, _EXCITATION = (BY_NAME[t] for t in ("/measurement", "/delta", "/u", "/excitation"))
 
@@ -48,6 +50,14 @@ class ControllerNode(Node):
         # controller answers the plant's first measurement whoever else is up
         self.delta_latest = np.zeros(1) if self.mode == "realtime" else None
         self.u_last = np.zeros(1)        # the u command fed to the filter's update
+        # real time: measurement received (its reader's stamp) → u published, 1 µs bins to 100 ms
+        self.answer_us = Histogram(width=1.0, bins=100_000)
+        self._answer_max_us = 0.0
+        self.collector: AnswerCollector | None = None     # real time, realtime.gc freeze: GC after answers
+        if self.mode == "realtime":
+            # before the plant can see u's publisher: locking this process's memory (mlockall)
+            # took 60-90 ms, and measurements that came meanwhile were answered too late
+            self.collector = start_answer_collector(self)
         self.pub_u = self.create_publisher(Float64, _U.relative, topic_qos(_U.name))
         # r¹(k) the controller added to u(k) (0 with excitation.kind: none), for identification.
         self.pub_excitation = self.create_publisher(Float64, _EXCITATION.relative, topic_qos(_EXCITATION.name))
@@ -74,8 +84,6 @@ class ControllerNode(Node):
                                                         (self.pub_excitation, _EXCITATION.subscribers)])
                                   if self.mode == "lockstep" else None))
         self.ready = True
-        if self.mode == "realtime":        # after start-up, before the loop: GC/priority where permitted
-            configure_node_realtime(self)
         self.try_publish()
 
     def finish(self):
@@ -86,7 +94,12 @@ class ControllerNode(Node):
         ``controller.measurement_limit``) samples, and messages of a second publisher."""
         return {"mode": self.mode, "published_u": self.k, "rejected_measurement": self.guard_meas.rejected,
                 "rejected_delta": self.guard_delta.rejected, "refused_measurement": self.gate_meas.refused,
-                "refused_delta": self.gate_delta.refused}
+                "refused_delta": self.gate_delta.refused, "published": {_U.name: self.k, _EXCITATION.name: self.k},
+                "answer_us": {**self.answer_us.percentiles((50, 90, 99, 99.9)),
+                              "max": self._answer_max_us if len(self.answer_us) else None,
+                              "n": len(self.answer_us)},
+                "gc_collections": None if self.collector is None else self.collector.collections,
+                "gc_longest_us": None if self.collector is None else self.collector.point.longest_us}
 
     def publish_u(self, delta: np.ndarray):
         u = self.controller.command(delta)
@@ -134,6 +147,13 @@ class ControllerNode(Node):
             self.try_publish()
         else:                    # real time: answer every measurement, whoever else is up
             self.publish_u(self.delta_latest)
+            received = info.get("received_timestamp") if info else None
+            if received:         # the controller's share of the control latency (system clock)
+                answer = (time.time_ns() - received) / 1e3
+                self.answer_us.add(answer)
+                self._answer_max_us = max(self._answer_max_us, answer)
+            if self.collector is not None:
+                self.collector.answered()     # u is out; the next measurement is a period away
 
 
 def main(args=None):

@@ -24,10 +24,9 @@ from ...core.loop import build_seeker
 from ...io.state_file import StateFileError, read_delta_hat, write_delta_hat
 from ...core.topology import BY_NAME, published_by, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
-from ..lifecycle import lockstep_peers, main_for, wait_until_matched
+from ..lifecycle import lockstep_peers, main_for, start_answer_collector, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
-from ..realtime import configure_node_realtime
 
 _THETA = BY_NAME["/theta"]
 #: What the seeker publishes on each θ, in this order: δ(k+1) first (the controller waits for it).
@@ -53,6 +52,10 @@ class ExtremumSeekerNode(Node):
                 self.get_logger().info(f"resumed delta_hat = {float(self.seeker.delta_hat[0]):.6g} from "
                                        f"'{self.state_file}' (~/reset returns to delta_hat(0))")
         self._last_theta_s = None
+        self.answered = 0              # θ samples answered (each: one message on every output)
+        self.collector = None          # real time, realtime.gc freeze: GC after answers
+        if self.mode == "realtime":    # before any publisher is seen (see the controller)
+            self.collector = start_answer_collector(self)
         self.last_cost = 0.0
         self.last_gradient = 0.0
         self.outputs = {topic.series: self.create_publisher(Float64, topic.relative, topic_qos(topic.name))
@@ -81,7 +84,6 @@ class ExtremumSeekerNode(Node):
         if self.mode == "realtime":
             steady = RclClock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(self.config.seeker.stale_after_s / 2, 0.5), self.check_stale, clock=steady)
-            configure_node_realtime(self)     # after start-up: GC/priority where permitted
 
     def finish(self):
         if self.state_file:
@@ -128,6 +130,17 @@ class ExtremumSeekerNode(Node):
                       "cost": self.last_cost, "gradient": self.last_gradient}    # held J, ξ
         for series, pub in self.outputs.items():
             pub.publish(Float64(data=values[series]))
+        self.answered += 1
+        if self.collector is not None:
+            self.collector.answered()
+
+    def report(self) -> dict:
+        """What the seeker published per topic (δ(0) once more on /delta) and refused."""
+        published = {topic.name: self.answered + (topic.series == "delta" and self.started)
+                     for topic in _OUTPUTS}
+        return {"mode": self.mode, "published": published, "rejected_theta": self.guard_theta.rejected,
+                "refused_theta": self.gate_theta.refused,
+                "delta_hat": float(self.seeker.delta_hat[0])}
 
     def on_enable(self, request, response):
         self.seeker.set_enabled(request.data)

@@ -126,7 +126,9 @@ class PlantNode(Node):
         """What the plant measured: steps, late controls, rejected u, control latency."""
         report = {"mode": self.mode, "ticks": self.k, "late_controls": self.late_controls,
                 "rejected_u": self.u_guard.rejected, "refused_u": self.u_gate.refused,
-                "missed_steps": self.missed_steps, "watchdog_trips": self.watchdog_trips, "control_latency_us": self.latencies_us.percentiles()}
+                "missed_steps": self.missed_steps, "watchdog_trips": self.watchdog_trips,
+                "control_latency_us": self.latencies_us.percentiles(),
+                "published": {_MEASUREMENT.name: self.k, _THETA.name: self.k}}    # one of each per step
         if self.mode == "realtime":
             report.update(self.realtime_report())
         return report
