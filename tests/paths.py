@@ -1,7 +1,6 @@
 """Paths of the repository's configuration files, ROS domains and waiting, for tests."""
 
 import os
-import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PHYSICAL = os.path.join(ROOT, "config", "physical.yaml")
@@ -24,11 +23,10 @@ def wait_for(condition, timeout: float = DEADLINE_S, what: str = "condition", po
     ``timeout`` seconds. For events only: never to let wall time pass."""
     import pytest
 
-    deadline = time.monotonic() + timeout
-    while True:
-        value = condition()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            pytest.fail(f"{what}: not within {timeout:g} s")
-        time.sleep(poll)
+    from deadzone_es_ros.ros.orchestration.processes import wait_until
+
+    try:
+        return wait_until(condition, timeout, what, poll)
+    except TimeoutError as exc:
+        reason = str(exc)
+    pytest.fail(reason)

@@ -226,7 +226,7 @@ class FakeOs:
 def test_configure_realtime_applies_what_is_permitted_and_says_so_in_one_line_each():
     fake, logged = FakeOs(), []
     report = configure_realtime(priority=80, cpu=1, lock_memory=True, gc_mode="freeze", switch_interval=0.0001,
-                                loop_gc=True, log=logged.append, system=fake)
+                                loop_gc="after each step", log=logged.append, system=fake)
     assert report.applied == {"sched_fifo": True, "affinity": True, "mlockall": True, "gc": True,
                               "switch_interval": True}
     assert [c for c in fake.calls if c[0] == "fifo"] == [("fifo", t, 80) for t in (100, 101, 102)]
@@ -270,7 +270,7 @@ def test_the_defaults_change_nothing_but_the_collector_and_say_what_was_not_requ
 
 def test_gc_default_leaves_the_collector_alone():
     fake = FakeOs()
-    report = configure_realtime(gc_mode="default", loop_gc=True, system=fake)
+    report = configure_realtime(gc_mode="default", loop_gc="after each step", system=fake)
     assert report.applied["gc"] is False and fake.calls == []
 
 

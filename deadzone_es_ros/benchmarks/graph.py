@@ -177,15 +177,14 @@ def _dist(values_us) -> dict:
 
 
 def rss_kib(pid: int) -> int | None:
-    """Resident memory of process ``pid`` [KiB] (Linux /proc); None where it cannot be read."""
-    try:
-        with open(f"/proc/{pid}/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1])
-    except (OSError, ValueError, IndexError):
+    """Resident memory of process ``pid`` [KiB] (field 24 of Linux /proc/<pid>/stat, in pages);
+    None where it cannot be read."""
+    from ..ros.realtime import proc_stat_fields
+
+    fields = proc_stat_fields(pid)
+    if fields is None:
         return None
-    return None
+    return int(fields[21]) * os.sysconf("SC_PAGE_SIZE") // 1024
 
 
 def rss_summary(samples: list[tuple[float, int]], settle_s: float = 60.0) -> dict:
@@ -445,11 +444,12 @@ def _print_realtime(rt: dict) -> None:
               "(measurement received → u published)")
     print(f"late controls {rt['late_controls']} of {rt['plant_steps']} steps, missed steps {rt['missed_steps']}, "
           f"watchdog trips {rt['watchdog_trips']}, plant GC collections at the safe point {rt['gc_collections']}")
+    def mib(kib):
+        return _fmt(None if kib is None else kib / 1024, " MiB")
+
     for name, m in (rt.get("rss") or {}).items():
         growth = m["growth_kib_per_min"]
-        print(f"RSS {name:16s}: {_fmt(m['first_kib'] and m['first_kib'] / 1024, ' MiB')} -> "
-              f"{_fmt(m['last_kib'] and m['last_kib'] / 1024, ' MiB')} (max "
-              f"{_fmt(m['max_kib'] and m['max_kib'] / 1024, ' MiB')}; "
+        print(f"RSS {name:16s}: {mib(m['first_kib'])} -> {mib(m['last_kib'])} (max {mib(m['max_kib'])}; "
               f"{'n/a' if growth is None else f'{growth:+.1f}'} KiB/min fitted from {_fmt(m['fit_from_s'], ' s', 0)} on, "
               f"{m['n']} samples)")
     recording = rt.get("recorded_vs_published") or {}

@@ -65,17 +65,6 @@ def _check(args) -> list[str]:
     return nodes
 
 
-def _wait(condition, timeout_s: float, what: str):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = condition()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"{what}: not within {timeout_s:g} s")
-        time.sleep(0.005)
-
-
 class WriterStamps:
     """A reader per output topic on the observer's node (its executor runs the callbacks) that
     keeps each sample's receive time and its writer's source timestamp: the benchmark's own,
@@ -111,20 +100,22 @@ class WriterStamps:
 
 def restart_once(g, stamps: WriterStamps, node: str, timeout_s: float = 60.0) -> dict:
     """Restart ``node`` of the running graph ``g``; the rejoin times in seconds (see the module)."""
+    from ..ros.orchestration.processes import wait_until
+
     obs = g.observer
     topic = OUTPUT_OF[node]
-    _wait(lambda: all(obs.count(t) > 0 for t in ("/theta", "/u")), timeout_s, "the loop running")
+    wait_until(lambda: all(obs.count(t) > 0 for t in ("/theta", "/u")), timeout_s, "the loop running")
     before = {t: obs.count(t) for t in ("/theta", "/u")}
-    _wait(lambda: all(obs.count(t) >= before[t] + 50 for t in before), timeout_s, "the loop running")
+    wait_until(lambda: all(obs.count(t) >= before[t] + 50 for t in before), timeout_s, "the loop running")
     known = stamps.count(topic)
     log_offset = len(g.log_text(node))
     gone, gone_wall = time.monotonic(), time.time()
     g.restart(node)                        # SIGKILL, reaped, the same command again
     # the new process's first sample: the first its writer stamped after the kill
-    first = _wait(lambda: stamps.first_after(topic, int(gone_wall * 1e9), known), timeout_s,
+    first = wait_until(lambda: stamps.first_after(topic, int(gone_wall * 1e9), known), timeout_s,
                   f"{node}'s first {topic}")
     counts = {t: obs.count(t) for t in ("/theta", "/u")}
-    _wait(lambda: all(obs.count(t) >= counts[t] + 10 for t in counts), timeout_s, "the loop closed")
+    wait_until(lambda: all(obs.count(t) >= counts[t] + 10 for t in counts), timeout_s, "the loop closed")
     closed = time.monotonic()
     log = g.log_text(node)[log_offset:]
     up = _logged_at(r"up [0-9.]+ s after the process started", log)
@@ -137,6 +128,7 @@ def restart_once(g, stamps: WriterStamps, node: str, timeout_s: float = 60.0) ->
 def main(args) -> int:
     from ..io.parameter_files import default_config_path
     from ..ros.orchestration.graph import Graph
+    from ..ros.orchestration.processes import wait_until
 
     nodes = _check(args)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -150,7 +142,7 @@ def main(args) -> int:
         g.start()
         try:
             stamps = WriterStamps(g)
-            _wait(lambda: all(stamps.count(OUTPUT_OF[n]) for n in nodes), 120.0, "the benchmark's readers matched")
+            wait_until(lambda: all(stamps.count(OUTPUT_OF[n]) for n in nodes), 120.0, "the benchmark's readers matched")
             for node in nodes:
                 for _ in range(args.repeats):
                     row = restart_once(g, stamps, node)

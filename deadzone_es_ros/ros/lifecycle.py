@@ -160,7 +160,7 @@ def start_answer_collector(node, idle_s: float = 1.0) -> AnswerCollector | None:
     from rclpy.clock import Clock, ClockType
 
     answers = node.config.parameters["realtime.gc"] == "freeze"
-    configure_node_realtime(node, loop_gc="after each answer" if answers else False)
+    configure_node_realtime(node, loop_gc="after each answer" if answers else "")
     if not answers:
         return None
     collector = AnswerCollector(idle_s)

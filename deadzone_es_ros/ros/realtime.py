@@ -312,16 +312,16 @@ def lower_priority(nice: int) -> str:
 
 
 def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = False, gc_mode: str = "freeze",
-                       switch_interval: float = 0.0, loop_gc: bool | str = False, log: Callable[[str], None] | None = None,
+                       switch_interval: float = 0.0, loop_gc: str = "", log: Callable[[str], None] | None = None,
                        system: RealOs | None = None) -> RealtimeReport:
     """Apply the real-time measures a node asks for, each only where the OS permits, and say in
     one line each (``log``) what was done and what was refused and why; never raises for a
     refusal (the node runs on at normal priority). ``priority`` > 0: SCHED_FIFO for every thread
     of the process (threads started later inherit it); ``cpu`` ≥ 0: pin them to that CPU;
     ``lock_memory``: mlockall(MCL_CURRENT | MCL_FUTURE); ``gc_mode`` "freeze": ``gc.freeze()``
-    (start-up objects are never scanned again) and, with ``loop_gc``, automatic collection off
-    (the caller collects at a safe point, :class:`GcSafePoint`; a string says where, for the
-    log); ``switch_interval`` > 0:
+    (start-up objects are never scanned again) and, with ``loop_gc`` (where the caller collects
+    instead, e.g. "after each step", for the log), automatic collection off (the caller collects
+    at a safe point, :class:`GcSafePoint`); ``switch_interval`` > 0:
     ``sys.setswitchinterval``. Call it at the end of start-up."""
     system = system or RealOs()
     report = RealtimeReport()
@@ -382,7 +382,7 @@ def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = Fal
         if loop_gc:
             system.gc_disable()
             report.add("gc", True, f"gc.freeze() of {frozen} start-up objects; automatic collection off, "
-                                   f"collected {loop_gc if isinstance(loop_gc, str) else 'after each step'}")
+                                   f"collected {loop_gc}")
         else:
             report.add("gc", True, f"gc.freeze() of {frozen} start-up objects")
     else:
@@ -401,7 +401,7 @@ def configure_realtime(priority: int = 0, cpu: int = -1, lock_memory: bool = Fal
     return report
 
 
-def configure_node_realtime(node, loop_gc: bool | str = False) -> RealtimeReport:
+def configure_node_realtime(node, loop_gc: str = "") -> RealtimeReport:
     """:func:`configure_realtime` with a node's ``realtime.*`` parameters, logging to its logger."""
     params = node.config.parameters
     report = configure_realtime(priority=params["realtime.priority"], cpu=params["realtime.cpu"],

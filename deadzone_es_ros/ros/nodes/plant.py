@@ -202,7 +202,7 @@ class PlantNode(Node):
                 # not when it was taken: the control latency and the watchdog count from there
                 received = info.get("received_timestamp") if info else None
                 arrived_ns = received - self._wall_offset_ns if received else time.monotonic_ns()
-                if self._last_u_s is None and not self._u_seen:
+                if not self._u_seen:
                     self._u_seen = True
                     self.get_logger().info("first u received: the loop is closed")
                 with self._u_lock:
@@ -230,7 +230,8 @@ class PlantNode(Node):
             self.step(self.u_last)
         elif self._loop_thread is None:
             gc_in_loop = self.config.parameters["realtime.gc"] == "freeze"
-            configure_node_realtime(self, loop_gc=gc_in_loop)      # sets self.realtime_setup; logs each line
+            # sets self.realtime_setup; logs each line
+            configure_node_realtime(self, loop_gc="after each step" if gc_in_loop else "")
             self._gc_point = GcSafePoint() if gc_in_loop else None
             self._y_ahead = self._outputs_ahead()
             self._u_array = np.zeros(1)

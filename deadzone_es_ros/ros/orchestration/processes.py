@@ -51,6 +51,19 @@ class Terminated(KeyboardInterrupt):
         self.signame = signal.Signals(signum).name
 
 
+def wait_until(condition, timeout_s: float, what: str = "condition", poll_s: float = 0.005):
+    """Poll ``condition()`` until it returns something true (returned), every ``poll_s``;
+    ``TimeoutError`` naming ``what`` after ``timeout_s``. For events: never to let time pass."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{what}: not within {timeout_s:g} s")
+        time.sleep(poll_s)
+
+
 def interruption_name(exc: BaseException) -> str:
     """'SIGTERM' / 'SIGHUP' for :class:`Terminated`, 'SIGINT' for any other KeyboardInterrupt."""
     return exc.signame if isinstance(exc, Terminated) else "SIGINT"
