@@ -10,8 +10,10 @@
 3. Real time (``--realtime-seconds``, 20 by default; the recorder on unless ``--no-record``):
    /theta period jitter |Δt − Ts| at the observer (receive side) and at the plant (send side,
    and each tick's lateness against t_0 + k·Ts), control latency (measurement published → u
-   received by the plant: the reception stamp of its reader, since the plant takes u at each tick), each as p50/p90/p99/p99.9/max; late controls, missed steps, what
-   ``configure_realtime`` could do in each node; ``--histogram FILE`` plots the distributions
+   received by the plant: the reception stamp of its reader, since the plant takes u at each
+   tick) and the controller's share of it (measurement received → u published), each as
+   p50/p90/p99/p99.9/max; late controls, missed steps, what ``configure_realtime`` could do in
+   each node; ``--histogram FILE`` plots the distributions
    (log-scale counts, goal lines at 0.5 ms and 1 ms). ``--realtime-only`` skips parts 1 and 2.
    As a soak (``--realtime-seconds 600``): the resident memory of every process, sampled every
    10 s (its growth after the first minute), and the bag's count per topic against what the
