@@ -28,6 +28,9 @@ PREVIOUS = {
 VARIANTS = {
     "processes": {"compose": False},
     "composed": {"compose": True},
+    # composed, messages between the three nodes as Python objects (graph_container
+    # --use-intra-process-comms); DDS carries only what the recorder and the observer read
+    "intra-process": {"compose": True, "intra_process": True},
 }
 
 
@@ -99,7 +102,7 @@ def print_lines(figures: dict, rtt_us: float | None) -> list[str]:
     for name, v in figures.items():
         ratio = f"{v['step_time_us'] / rtt_us:.2f}" if rtt_us else "n/a"
         lost = "nothing lost" if not v["lost"] else f"LOST {v['lost']}"
-        lines.append(f"lockstep, {name:9s}: {v['steps']} steps in {v['wall_s']:.2f} s = {v['steps_per_s']:.0f} steps/s "
+        lines.append(f"lockstep, {name:13s}: {v['steps']} steps in {v['wall_s']:.2f} s = {v['steps_per_s']:.0f} steps/s "
                      f"= {v['x_real_time']:.2f} x real time ({v['step_time_us']:.0f} us/step = {ratio} RTT); "
                      f"recorder on, {lost}")
         cpu = ", ".join(f"{p} {us:.0f}" for p, us in v["cpu_us_per_step"].items() if us is not None)

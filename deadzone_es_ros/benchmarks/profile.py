@@ -38,6 +38,9 @@ def add_arguments(parser) -> None:
                         help="parameter file(s) (default: the package's config/physical.yaml)")
     parser.add_argument("--t-end", type=float, default=60.0, metavar="S", help="simulated seconds (default 60)")
     parser.add_argument("--compose", action="store_true", help="the three nodes in one process (graph_container)")
+    parser.add_argument("--intra-process", action="store_true",
+                        help="composed, with messages between the nodes as Python objects "
+                             "(graph_container --use-intra-process-comms); implies --compose")
     parser.add_argument("--rate", type=int, default=250, metavar="HZ", help="py-spy samples per second (default 250)")
     parser.add_argument("--keep", metavar="DIR", help="keep py-spy's raw stacks (one file per process) in DIR")
 
@@ -95,30 +98,35 @@ def main(args) -> int:
         check_output(keep, "--keep", directory=True)
         os.makedirs(keep, exist_ok=True)
     lines = _wait_lines()
+    compose = args.compose or args.intra_process
+    shape = "intra-process" if args.intra_process else "composed" if compose else "separate processes"
     try:
-        print(f"bench profile: lockstep, {'composed' if args.compose else 'separate processes'}, recorder on, "
+        print(f"bench profile: lockstep, {shape}, recorder on, "
               f"py-spy at {args.rate} Hz ...", file=sys.stderr, flush=True)
         with Graph(configs, {"simulation.t_end": args.t_end}, mode="lockstep", record_bag=os.path.join(work, "bag"),
-                   observe="progress", compose=args.compose, log_dir=os.path.join(work, "logs")) as graph:
+                   observe="progress", compose=compose, intra_process=args.intra_process, log_dir=os.path.join(work, "logs")) as graph:
             outputs = {name: os.path.join(keep or work, f"{name}.pyspy.txt") for name in graph.processes}
             spies = [subprocess.Popen([spy, "record", "--nonblocking", "--rate", str(args.rate), "--format", "raw",
                                        "--output", outputs[name], "--pid", str(proc.pid)],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                      for name, proc in graph.processes.items()]
             time.sleep(1.0)                         # py-spy attached before the first step
+            # the graph steps from its match on: the CPU is divided by the steps taken meanwhile
+            steps_before = graph.count("/theta")
             before = {name: _cpu_seconds(proc.pid) for name, proc in graph.processes.items()}
             own_before = _own_cpu_seconds()
             reason = graph.run(timeout=max(120.0, 10 * args.t_end))
             after = {name: _cpu_seconds(proc.pid) for name, proc in graph.processes.items()}
             own_after = _own_cpu_seconds()
-            steps = graph.count("/theta")
+            steps = graph.count("/theta") - steps_before
             graph.stop()
         for spy_process in spies:
             try:
                 spy_process.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 spy_process.kill()
-        print(f"lockstep run: {steps} steps ({reason}); CPU per step from /proc, split by py-spy's samples:")
+        print(f"lockstep run: {steps + steps_before} steps ({reason}); CPU per step from /proc over the last "
+              f"{steps}, split by py-spy's samples:")
         header = "  ".join(f"{c:>11s}" for c in CATEGORIES)
         print(f"{'process':16s} {'CPU/step':>9s}  {header}")
         total = 0.0

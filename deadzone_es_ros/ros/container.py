@@ -10,12 +10,24 @@ objects, same order: a composed lockstep run is bit-identical to the separate pr
 three, and one node cannot be restarted alone — a robot deployment runs them separately.
 
     ros2 run deadzone_es_ros graph_container --ros-args --params-file config/physical.yaml
+
+``--use-intra-process-comms`` (before ``--ros-args``; lockstep only) passes messages between the
+three nodes as Python objects instead (:mod:`.intra_process`, as rclcpp's intra-process
+manager does): no serialisation and no executor wake-up per hop; DDS carries only what the
+recorder and other outside subscribers read. ``--record BAG`` composes the recorder too
+(``--record-metadata FILE``: its run record, a JSON object); with intra-process comms it writes
+each message as it is published, without a DDS delivery.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import sys
 
+from rclpy.utilities import remove_ros_args
+
+from .intra_process import FLAG, IntraProcessBus
 from .lifecycle import run_nodes
 from .nodes.controller import ControllerNode
 from .nodes.extremum_seeker import ExtremumSeekerNode
@@ -26,8 +38,57 @@ NAME = "graph_container"
 COMPOSED = (PlantNode, ControllerNode, ExtremumSeekerNode)
 
 
+def parse_options(argv: list[str]) -> argparse.Namespace:
+    """The container's own options (before ``--ros-args``); a bad one: one line, exit 2."""
+    parser = argparse.ArgumentParser(prog=NAME, add_help=False)
+    parser.add_argument(FLAG, dest="intra_process", action="store_true")
+    parser.add_argument("--record", metavar="BAG")
+    parser.add_argument("--record-metadata", metavar="FILE")
+    options, unknown = parser.parse_known_args(argv)
+    problem = (f"unknown argument(s) {' '.join(unknown)}" if unknown else
+               "--record-metadata needs --record" if options.record_metadata and not options.record else "")
+    if not problem and options.record_metadata:
+        try:
+            with open(options.record_metadata, encoding="utf-8") as fh:
+                options.metadata = json.load(fh)
+        except (OSError, ValueError) as exc:
+            problem = f"--record-metadata {options.record_metadata}: {exc}"
+        else:
+            if not isinstance(options.metadata, dict):
+                problem = f"--record-metadata {options.record_metadata}: not a JSON object"
+    else:
+        options.metadata = None
+    if problem:
+        print(f"{NAME}: error: {problem} (options: {FLAG}, --record BAG, --record-metadata FILE; "
+              "ROS arguments go after --ros-args)", file=sys.stderr, flush=True)
+        sys.exit(2)
+    return options
+
+
 def main(args=None) -> None:
-    sys.exit(run_nodes(COMPOSED, args, NAME))
+    options = parse_options(remove_ros_args(sys.argv if args is None else args)[1:])
+    bus = IntraProcessBus(tuple(node.NODE_NAME for node in COMPOSED)) if options.intra_process else None
+    made = {}
+
+    def factory(node_class):
+        def make():
+            node = node_class(intra_process=bus)
+            made[node_class.NODE_NAME] = node
+            return node
+        return make
+
+    factories = [factory(node) for node in COMPOSED]
+    if options.record:
+        from .nodes.recorder import Recorder
+
+        # stamps in simulated time in lockstep, from the /clock it records (as --use-sim-time would)
+        factories.append(lambda: Recorder(intra_process=bus, bag_path=options.record, run_metadata=options.metadata,
+                                          sim_time=made["plant"].mode == "lockstep"))
+    status = run_nodes(factories, args, NAME)
+    if bus is not None and bus.delivered:
+        print(f"[{NAME}] intra-process: {bus.delivered} deliveries in {bus.wakeups} executor wake-ups",
+              file=sys.stderr, flush=True)
+    sys.exit(status)
 
 
 if __name__ == "__main__":

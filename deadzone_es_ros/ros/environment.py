@@ -7,3 +7,5 @@ REPORT_DIR_ENV = "DEADZONE_ES_REPORT_DIR"
 #: Written by the recorder into the report directory every flush: ``{topic: messages received}``,
 #: so an orchestrator can keep the publishers alive until the recorder has caught up.
 RECORDER_PROGRESS_FILE = "recorder.progress.json"
+#: graph_container's option (before --ros-args) for in-process delivery between its nodes.
+INTRA_PROCESS_FLAG = "--use-intra-process-comms"

@@ -21,6 +21,7 @@ from ...core.loop import build_controller
 from ...core.summary import Histogram
 from ...core.topology import BY_NAME, readers
 from ..guards import InputGate, NanGuard, SequenceCheck, within
+from ..intra_process import IntraProcessBus, create_publisher, create_subscription
 from ..lifecycle import lockstep_peers, main_for, start_answer_collector, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
@@ -32,7 +33,7 @@ _MEASUREMENT, _DELTA, _U, _EXCITATION = (BY_NAME[t] for t in ("/measurement", "/
 class ControllerNode(Node):
     NODE_NAME = "controller"
 
-    def __init__(self):
+    def __init__(self, intra_process: IntraProcessBus | None = None):
         super().__init__(self.NODE_NAME)
         self.config = config = declare_node_parameters(self, "controller")
         if config.controller.estimator_form != "predictive":
@@ -40,6 +41,8 @@ class ControllerNode(Node):
                 "parameter 'controller.estimator_form': 'current' is not supported by the node graph "
                 "(u(k) is published before y(k) exists); use 'predictive'")
         self.mode = config.mode
+        if intra_process is not None:        # composed (graph_container --use-intra-process-comms)
+            intra_process.join(self, self.mode)
         self.controller = build_controller(config)
         self.outputs = self.controller.design.C.shape[0]
         self.ready = False
@@ -58,9 +61,10 @@ class ControllerNode(Node):
             # before the plant can see u's publisher: locking this process's memory (mlockall)
             # took 60-90 ms, and measurements that came meanwhile were answered too late
             self.collector = start_answer_collector(self)
-        self.pub_u = self.create_publisher(Float64, _U.relative, topic_qos(_U.name))
+        self.pub_u = create_publisher(self, intra_process, Float64, _U, topic_qos(_U.name))
         # r¹(k) the controller added to u(k) (0 with excitation.kind: none), for identification.
-        self.pub_excitation = self.create_publisher(Float64, _EXCITATION.relative, topic_qos(_EXCITATION.name))
+        self.pub_excitation = create_publisher(self, intra_process, Float64, _EXCITATION,
+                                               topic_qos(_EXCITATION.name))
         self.seq_meas = SequenceCheck(self, _MEASUREMENT.name)
         self.seq_delta = SequenceCheck(self, _DELTA.name)
         self.guard_meas = NanGuard(self, _MEASUREMENT.name, "skipping the filter update for this step",
@@ -69,10 +73,10 @@ class ControllerNode(Node):
         lockstep = self.mode == "lockstep"
         self.gate_meas = InputGate(self, _MEASUREMENT.name, lockstep, "the estimate is not updated")
         self.gate_delta = InputGate(self, _DELTA.name, lockstep, "the last valid delta is kept")
-        self.gate_meas.subscription = self.create_subscription(
-            JointState, _MEASUREMENT.relative, self.on_measurement, topic_qos(_MEASUREMENT.name))
-        self.gate_delta.subscription = self.create_subscription(
-            Float64, _DELTA.relative, self.on_delta, topic_qos(_DELTA.name))
+        self.gate_meas.subscription = create_subscription(
+            self, intra_process, JointState, _MEASUREMENT, self.on_measurement, topic_qos(_MEASUREMENT.name))
+        self.gate_delta.subscription = create_subscription(
+            self, intra_process, Float64, _DELTA, self.on_delta, topic_qos(_DELTA.name))
 
     def start(self, executor):
         params = self.config.parameters

@@ -24,6 +24,7 @@ from ...core.loop import build_seeker
 from ...io.state_file import StateFileError, read_delta_hat, write_delta_hat
 from ...core.topology import BY_NAME, published_by, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
+from ..intra_process import IntraProcessBus, create_publisher, create_subscription
 from ..lifecycle import lockstep_peers, main_for, start_answer_collector, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
@@ -36,10 +37,12 @@ _OUTPUTS = published_by("extremum_seeker")
 class ExtremumSeekerNode(Node):
     NODE_NAME = "extremum_seeker"
 
-    def __init__(self):
+    def __init__(self, intra_process: IntraProcessBus | None = None):
         super().__init__(self.NODE_NAME)
         self.config = config = declare_node_parameters(self, "extremum_seeker")
         self.mode = config.mode
+        if intra_process is not None:        # composed (graph_container --use-intra-process-comms)
+            intra_process.join(self, self.mode)
         self.seeker = build_seeker(config)
         self.ready = False
         self.started = False           # δ(0) published
@@ -58,14 +61,14 @@ class ExtremumSeekerNode(Node):
             self.collector = start_answer_collector(self)
         self.last_cost = 0.0
         self.last_gradient = 0.0
-        self.outputs = {topic.series: self.create_publisher(Float64, topic.relative, topic_qos(topic.name))
+        self.outputs = {topic.series: create_publisher(self, intra_process, Float64, topic, topic_qos(topic.name))
                         for topic in _OUTPUTS}
         self.seq_theta = SequenceCheck(self, _THETA.name)
         self.guard_theta = NanGuard(self, _THETA.name, "skipping the sample and holding delta_hat",
                                     valid=self.seeker.accepts)
         self.gate_theta = InputGate(self, _THETA.name, self.mode == "lockstep", "delta_hat is held")
-        self.gate_theta.subscription = self.create_subscription(Float64, _THETA.relative, self.on_theta,
-                                                                topic_qos(_THETA.name))
+        self.gate_theta.subscription = create_subscription(self, intra_process, Float64, _THETA, self.on_theta,
+                                                           topic_qos(_THETA.name))
         self.create_service(SetBool, "~/enable", self.on_enable)
         self.create_service(Trigger, "~/reset", self.on_reset)
 

@@ -34,6 +34,7 @@ from ...core.summary import Histogram
 from ...core.topology import BY_NAME, readers
 from ..executor import take_queued
 from ..guards import InputGate, NanGuard, SequenceCheck
+from ..intra_process import IntraProcessBus, create_publisher, create_subscription
 from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import command_reader_qos, topic_qos
@@ -46,10 +47,12 @@ _MEASUREMENT, _THETA, _CLOCK, _U = (BY_NAME[t] for t in ("/measurement", "/theta
 class PlantNode(Node):
     NODE_NAME = "plant"
 
-    def __init__(self):
+    def __init__(self, intra_process: IntraProcessBus | None = None):
         super().__init__(self.NODE_NAME)
         self.config = config = declare_node_parameters(self, "plant")
         self.mode = config.mode
+        if intra_process is not None:        # composed (graph_container --use-intra-process-comms)
+            intra_process.join(self, self.mode)
         self.plant = build_plant(config)
         self.sample_time = config.sample_time
         self.step_ns = int(round(self.sample_time * 1e9))
@@ -83,9 +86,10 @@ class PlantNode(Node):
         self._gc_point: GcSafePoint | None = None
         self.realtime_setup: dict | None = None
         self.names = list(self.plant.model.output_names) + ["u_applied"]
-        self.pub_measurement = self.create_publisher(JointState, _MEASUREMENT.relative, topic_qos(_MEASUREMENT.name))
-        self.pub_theta = self.create_publisher(Float64, _THETA.relative, topic_qos(_THETA.name))
-        self.pub_clock = (self.create_publisher(Clock, _CLOCK.relative, topic_qos(_CLOCK.name))
+        self.pub_measurement = create_publisher(self, intra_process, JointState, _MEASUREMENT,
+                                                topic_qos(_MEASUREMENT.name))
+        self.pub_theta = create_publisher(self, intra_process, Float64, _THETA, topic_qos(_THETA.name))
+        self.pub_clock = (create_publisher(self, intra_process, Clock, _CLOCK, topic_qos(_CLOCK.name))
                           if self.mode == "lockstep" else None)
         self.u_seq = SequenceCheck(self, _U.name)
         self.u_guard = NanGuard(self, _U.name, "applying the last valid u instead")
@@ -98,8 +102,8 @@ class PlantNode(Node):
         self._take_lock = threading.Lock()        # on_u one caller at a time (executors other than lean take too)
         self._wall_offset_ns = time.time_ns() - time.monotonic_ns()
         callback = self._on_u_realtime if self.mode == "realtime" else self.on_u
-        self.sub_u = self.u_gate.subscription = self.create_subscription(Float64, _U.relative, callback,
-                                                                         command_reader_qos(_U.name, self.mode))
+        self.sub_u = self.u_gate.subscription = create_subscription(self, intra_process, Float64, _U, callback,
+                                                                    command_reader_qos(_U.name, self.mode))
         if self.mode == "realtime":
             self.sub_u.taken_by_owner = True      # LeanExecutor: not in its wait set
 

@@ -136,10 +136,20 @@ class RecordingFailed(Exception):
 
 
 class Recorder(Node):
-    """Subscribe to the requested topics and append every message to the bag."""
+    """Subscribe to the requested topics and append every message to the bag.
 
-    def __init__(self):
+    Composed in ``graph_container`` (``--record``) it is constructed with ``bag_path``,
+    ``run_metadata`` and ``sim_time`` (stamps from the recorded /clock, not from a /clock
+    subscription of its own) instead of those parameters; with the container's
+    ``intra_process`` bus it records each composed publisher's message inside its ``publish()``
+    (serialised here: the same CDR bytes DDS carries), so nothing is in flight at a stop, and a
+    failed write stops the recording with one line while the graph goes on.
+    """
+
+    def __init__(self, intra_process=None, bag_path: str | None = None, run_metadata: dict | None = None,
+                 sim_time: bool | None = None):
         super().__init__("recorder")
+        self.composed = bag_path is not None
         from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
         default_path = time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
@@ -170,11 +180,14 @@ class Recorder(Node):
         nice = self.get_parameter("nice").value
         if not isinstance(nice, int) or not 0 <= nice <= 19:
             raise BagError(f"parameter 'nice': must be an integer in [0, 19], got {nice!r}")
+        if nice and self.composed:
+            raise BagError("parameter 'nice': a recorder composed with the graph's nodes cannot lower "
+                           "its own threads (they are theirs too)")
         if nice:
             from ..realtime import lower_priority
 
             self.get_logger().info(lower_priority(nice))
-        bag_path = self.get_parameter("bag_path").value or default_path
+        bag_path = bag_path or self.get_parameter("bag_path").value or default_path
         topics = list(self.get_parameter("topics").value or RECORDABLE_TOPICS)
         flush_period = float(self.get_parameter("flush_period").value)
         if flush_period <= 0:
@@ -190,15 +203,15 @@ class Recorder(Node):
         # schemas now, not in the first message's callback (and an unknown type fails here)
         self._definitions = {topic: message_definition(BY_NAME[topic].type) for topic in topics}
         run_text = self.get_parameter("run_metadata").value
-        run = None
-        if run_text:
+        run = dict(run_metadata) if run_metadata is not None else None
+        if run is None and run_text:
             try:
                 run = json.loads(run_text)
             except ValueError as exc:
                 raise BagError(f"parameter 'run_metadata' is not JSON: {exc}") from None
             if not isinstance(run, dict):
                 raise BagError("parameter 'run_metadata' must be a JSON object")
-        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value) if sim_time is None else bool(sim_time)
         if run is not None:
             run = complete_run_metadata(run)
         self.bag = BagWriter(bag_path, flush_period_s=flush_period)
@@ -210,9 +223,11 @@ class Recorder(Node):
         self._sim_now_ns: int | None = None
         self._recording_subscriptions = []
         for topic in topics:     # namespace-relative (``-r __ns:=/robot1`` records /robot1/theta …)
-            self._recording_subscriptions.append(self.create_subscription(
-                classes[topic], BY_NAME[topic].relative, self._callback_for(topic),
-                topic_qos(topic, depth=READER_DEPTH), raw=True))
+            qos = topic_qos(topic, depth=READER_DEPTH)
+            tapped = (intra_process.create_recording(self, classes[topic], BY_NAME[topic], self._tap_for(topic), qos)
+                      if intra_process is not None else None)
+            self._recording_subscriptions.append(tapped or self.create_subscription(
+                classes[topic], BY_NAME[topic].relative, self._callback_for(topic), qos, raw=True))
         #: table name -> the full name recorded in the bag
         self.full_names = {topic: sub.topic_name for topic, sub in zip(topics, self._recording_subscriptions)}
         self._flush_timer = self.create_timer(flush_period / 2, self._flush,
@@ -224,6 +239,33 @@ class Recorder(Node):
         def callback(data, info):       # two required arguments: rclpy then passes MessageInfo
             self.on_message(topic, data, info)
         return callback
+
+    def _tap_for(self, topic: str):
+        """Composed, intra-process: record a message object a composed publisher is publishing."""
+        from rclpy.serialization import serialize_message
+
+        def tap(msg, info):
+            if self.failure is None:
+                try:
+                    self.on_message(topic, serialize_message(msg), info)
+                except RecordingFailed:
+                    self._say_failure()
+        return tap
+
+    def _say_failure(self) -> None:
+        """Composed: a failed write ends the recording, not the graph's nodes (one line)."""
+        print(f"recorder: error: {self.failure}", file=sys.stderr, flush=True)
+
+    # -- composed in graph_container: the life cycle of lifecycle.run_nodes --------------------
+    def start(self, executor) -> None:
+        """Nothing to wait for: the graph's publishers wait for this node's subscriptions."""
+
+    def finish(self) -> None:
+        """Close the bag (the container is stopping)."""
+        self.close()
+
+    def report(self) -> dict:
+        return {"received": self.received, "failure": self.failure}
 
     def _register(self, topic: str, query_graph: bool = True) -> None:
         """Create the bag topic with the QoS and type hash its publishers offer (as rosbag2 does)."""
@@ -240,10 +282,18 @@ class Recorder(Node):
         self.bag.add_topic(full, type_name, profiles, digest, definition=self._definitions[topic])
 
     def _flush(self) -> None:
+        if self.failure is not None:
+            return
         try:
             self.bag.flush()
         except OSError as exc:
-            self._fail(exc)
+            try:
+                self._fail(exc)
+            except RecordingFailed:
+                if not self.composed:
+                    raise
+                self._say_failure()
+                return
         self._report_progress()
 
     def _report_progress(self) -> None:

@@ -36,7 +36,7 @@ import numpy as np
 from ...core.config import build_config
 from ...core.topology import MODES, NODES, iter_edges, normalize_namespace, topics_for
 from ...io.parameter_files import load_parameter_files, yaml_value
-from ..environment import PARENT_PID_ENV, RECORDER_PROGRESS_FILE, REPORT_DIR_ENV
+from ..environment import INTRA_PROCESS_FLAG, PARENT_PID_ENV, RECORDER_PROGRESS_FILE, REPORT_DIR_ENV
 from .observer import Observation, Observer
 from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-exported
 
@@ -118,7 +118,7 @@ class Graph:
                  record_bag: str | None = None, log_dir: str | None = None, nodes: Iterable[str] = NODES,
                  match_timeout: float = 20.0, env: Mapping[str, str] | None = None,
                  run_metadata: Mapping[str, Any] | None = None, namespace: str = "/",
-                 observe: str = "all", compose: bool = False):
+                 observe: str = "all", compose: bool = False, intra_process: bool = False):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
         if observe not in OBSERVE:
@@ -143,6 +143,12 @@ class Graph:
         if compose and set(self.nodes) != set(NODES):
             raise ValueError("compose runs all three nodes in one process; nodes must be all of them")
         self.compose = bool(compose)
+        # composed, lockstep: messages between the three nodes as Python objects (ros/intra_process.py)
+        if intra_process and not (self.compose and mode == "lockstep"):
+            raise ValueError("intra_process needs compose=True and mode lockstep")
+        self.intra_process = bool(intra_process)
+        # ... and then the recorder is composed too: it writes each message as it is published
+        self.compose_recorder = self.intra_process and bool(record_bag)
         #: process name -> the graph nodes it runs
         self.node_processes = ({CONTAINER: self.nodes} if self.compose else {n: (n,) for n in self.nodes})
         self.match_timeout = float(match_timeout)
@@ -180,7 +186,15 @@ class Graph:
         return env
 
     def command(self, node: str) -> list[str]:
-        cmd = [find_executable(node), "--ros-args"] + self.namespace_arguments()
+        cmd = [find_executable(node)]
+        if node == CONTAINER and self.intra_process:
+            cmd.append(INTRA_PROCESS_FLAG)
+        if node == CONTAINER and self.compose_recorder:
+            path = os.path.join(self.log_dir, "recorder.metadata.json")
+            with open(path, "w", encoding="utf-8") as fh:
+                json.dump(self.recorder_metadata(), fh, default=str)
+            cmd += ["--record", self.record_bag, "--record-metadata", path]
+        cmd += ["--ros-args"] + self.namespace_arguments()
         for path in self.param_files:
             cmd += ["--params-file", path]
         node_params = {"mode": self.mode, "observers": self.observers, "match_timeout": self.match_timeout,
@@ -204,9 +218,13 @@ class Graph:
         """``-r __ns:=NS`` for a graph outside the root namespace."""
         return [] if self.namespace == "/" else ["-r", f"__ns:={self.namespace}"]
 
-    def recorder_command(self) -> list[str]:
-        meta = {"mode": self.mode, "param_files": self.param_files, "overrides": self.overrides,
+    def recorder_metadata(self) -> dict:
+        """The run record the recorder stores in the bag."""
+        return {"mode": self.mode, "param_files": self.param_files, "overrides": self.overrides,
                 "namespace": self.namespace, **self.run_metadata}
+
+    def recorder_command(self) -> list[str]:
+        meta = self.recorder_metadata()
         return [find_executable("recorder"), "--ros-args", *self.namespace_arguments(),
                 "-p", f"bag_path:={self.record_bag}",
                 "-p", f"use_sim_time:={'true' if self.mode == 'lockstep' else 'false'}",
@@ -234,7 +252,7 @@ class Graph:
         self.observer = Observer(self.domain_id, self.mode, namespace=self.namespace,
                                  topics=None if self.observe == "all" else PROGRESS_TOPICS)
         try:
-            if self.record_bag:
+            if self.record_bag and not self.compose_recorder:
                 self._spawn("recorder", self.recorder_command())
             for process in self.node_processes:
                 self._spawn(process, self.command(process))
@@ -289,7 +307,7 @@ class Graph:
     def restart(self, name: str, signum: int = signal.SIGKILL) -> None:
         """End node ``name`` with ``signum`` (a crash: SIGKILL by default) and start it again with
         the same command; its log goes on. What a robot's supervisor does."""
-        if self.compose and name != "recorder":
+        if self.compose and (name != "recorder" or self.compose_recorder):
             raise ValueError(f"cannot restart {name} alone: the graph runs composed in one process")
         proc = self.processes[name]
         if proc.poll() is None:
@@ -335,7 +353,7 @@ class Graph:
         return self.processes.get(node)
 
     def log_text(self, name: str) -> str:
-        if self.compose and name in self.nodes:
+        if self.compose and (name in self.nodes or (name == "recorder" and self.compose_recorder)):
             name = CONTAINER
         try:
             with open(os.path.join(self.log_dir, f"{name}.log"), encoding="utf-8", errors="replace") as fh:
@@ -450,6 +468,9 @@ class Graph:
         if self.compose and CONTAINER in exit_codes:     # each node has its process's status
             code = exit_codes.pop(CONTAINER)
             exit_codes.update({n: code for n in self.nodes})
+            if self.compose_recorder:                    # ... the recorder too, or 1 if its writing failed
+                report = self.report("recorder") or {}
+                exit_codes["recorder"] = 1 if report.get("failure") else code
         self._result = GraphResult(
             exit_codes=exit_codes,
             logs={n: self.log_text(n) for n in (*self.processes, *self.nodes)}, killed=killed, observed=observed,
