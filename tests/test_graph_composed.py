@@ -55,3 +55,57 @@ def test_a_composed_recorded_run_reads_its_summary_from_the_bag(tmp_path):
                            capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout)["delta_hat_final"] == summary["delta_hat_final"]
+
+
+def _container(*own, params=()):
+    import subprocess
+
+    from deadzone_es_ros.ros.orchestration.graph import find_executable
+
+    cmd = [find_executable("graph_container"), *own, "--ros-args", "--params-file", PHYSICAL]
+    for p in params:
+        cmd += ["-p", p]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("own, words", [
+    (("--use-intra-proces-comms",), "unknown argument"),
+    (("--record-metadata", "meta.json"), "--record-metadata needs --record"),
+])
+def test_the_container_refuses_a_bad_option_in_one_line_with_status_2(own, words):
+    done = _container(*own)
+    assert done.returncode == 2 and words in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+@pytest.mark.graph
+def test_intra_process_comms_are_refused_in_real_time_in_one_line_with_status_2():
+    done = _container("--use-intra-process-comms", params=["mode:='realtime'"])
+    assert done.returncode == 2, done.stderr
+    assert "needs mode lockstep" in done.stderr and "Traceback" not in done.stderr, done.stderr
+
+
+def test_intra_process_comms_need_a_composed_lockstep_graph(tmp_path):
+    for keywords in ({"intra_process": True}, {"intra_process": True, "compose": True, "mode": "realtime"}):
+        with pytest.raises(ValueError, match="intra_process needs compose"):
+            Graph([PHYSICAL], log_dir=str(tmp_path), **keywords)
+
+
+@pytest.mark.graph
+def test_in_process_subscribers_are_in_the_ros_graph_and_deliveries_skip_dds(graph):
+    """Intra-process: ``ros2 topic info`` still lists the seeker on /theta and the plant on /u
+    (their DDS readers are kept for the graph), and the container says how many messages it
+    delivered in process, without one executor wake-up each."""
+    g = graph({"simulation.t_end": 2.0}, mode="lockstep", compose=True, intra_process=True)
+    subscribers = {topic: {i.node_name for i in g.observer.node.get_subscriptions_info_by_topic(topic)}
+                   for topic in ("/theta", "/u", "/delta", "/measurement")}
+    assert subscribers == {"/theta": {"extremum_seeker", "graph_observer"}, "/u": {"plant", "graph_observer"},
+                           "/delta": {"controller", "graph_observer"},
+                           "/measurement": {"controller", "graph_observer"}}
+    assert g.run(timeout=300) == "done"
+    result = g.stop()
+    assert result.exit_codes == {"plant": 0, "controller": 0, "extremum_seeker": 0}
+    line = [text for text in result.logs["graph_container"].splitlines() if "intra-process:" in text]
+    assert line, result.logs["graph_container"]
+    delivered, wakeups = (int(word) for word in line[0].split() if word.isdigit())
+    assert delivered >= 4 * 200 and wakeups < delivered        # θ, measurement, δ, u: each step

@@ -1,5 +1,5 @@
 """The lockstep graph reproduces the offline simulator bit for bit (same objects, same order),
-as three processes and composed in one (graph_container).
+as three processes and composed in one (graph_container), with and without intra-process comms.
 
 One graph run per variant (module scope) is read by every test here.
 """
@@ -22,9 +22,14 @@ def reference():
     return simulate(load_config([PHYSICAL], **OVERRIDES))
 
 
-@pytest.fixture(scope="module", params=[False, True], ids=["processes", "composed"])
+#: processes; composed (Fast DDS's intra-process path); composed with intra-process comms (messages
+#: as Python objects between the nodes; this observer reads every topic over DDS)
+VARIANTS = {"processes": {}, "composed": {"compose": True}, "intra-process": {"compose": True, "intra_process": True}}
+
+
+@pytest.fixture(scope="module", params=list(VARIANTS), ids=list(VARIANTS))
 def run(module_graph, request):
-    g = module_graph(OVERRIDES, mode="lockstep", compose=request.param)
+    g = module_graph(OVERRIDES, mode="lockstep", **VARIANTS[request.param])
     reason = g.run(timeout=600, stall_s=60)
     result = g.stop()
     assert reason == "done", (reason, result.observed.counts, g.log_tails())

@@ -42,15 +42,18 @@ def ros_env(domain):
     return env
 
 
-@pytest.fixture(scope="module")
-def recorded_run(tmp_path_factory):
-    """One lockstep run of plant, controller and extremum_seeker, recorded by the recorder."""
+@pytest.fixture(scope="module", params=["recorder process", "composed recorder"])
+def recorded_run(tmp_path_factory, request):
+    """One lockstep run of plant, controller and extremum_seeker, recorded by the recorder: its own
+    process, or composed with the nodes in graph_container with intra-process comms (it writes
+    each message as it is published, no DDS delivery): the same bag either way."""
     from deadzone_es_ros.ros.orchestration.graph import Graph
 
     bag = tmp_path_factory.mktemp("rec") / "lockstep_bag"
     overrides = {"simulation.t_end": T_END, "extremum_seeker.start_time": 1.0}
+    composed = {"compose": True, "intra_process": True} if request.param == "composed recorder" else {}
     with Graph([PHYSICAL], overrides, mode="lockstep", domain_id=GRAPH_DOMAIN, record_bag=str(bag),
-               log_dir=str(tmp_path_factory.mktemp("logs")), match_timeout=DEADLINE_S) as graph:
+               log_dir=str(tmp_path_factory.mktemp("logs")), match_timeout=DEADLINE_S, **composed) as graph:
         why = graph.run(timeout=DEADLINE_S * 3)
         result = graph.stop()
     assert why == "done", result.logs
@@ -327,6 +330,7 @@ def test_sigkill_of_the_recorder_leaves_the_flushed_prefix_readable(tmp_path):
     print(f"SIGKILL: recovered {len(values)} of {sent} /theta messages sent before the publisher stopped")
 
 
+@pytest.mark.parametrize("recorded_run", ["recorder process"], indirect=True)    # one bag is enough
 def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(recorded_run, tmp_path):
     """``replay --plant-outputs-only`` in place of the plant: the live seeker turns the recorded θ
     into exactly the recorded δ, the live controller answers the recorded measurements."""

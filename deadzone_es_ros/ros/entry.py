@@ -24,7 +24,11 @@ def _launch(node: str, module: str) -> None:
         elif node == "graph_container":
             from .parameters import parameter_help
             print("graph_container: plant, controller and extremum_seeker composed in one process "
-                  "(one executor).\n")
+                  "(one executor).\n\nOptions (before --ros-args):\n"
+                  "  --use-intra-process-comms  lockstep: messages between the nodes as Python objects "
+                  "(no DDS between them)\n"
+                  "  --record BAG               compose the recorder too, into this new bag directory\n"
+                  "  --record-metadata FILE     the bag's run record (a JSON object)\n")
             print("\n\n".join(parameter_help(name) for name in ("plant", "controller", "extremum_seeker")))
         else:
             from .parameters import parameter_help

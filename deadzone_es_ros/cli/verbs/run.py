@@ -40,8 +40,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--namespace", default="/", metavar="NS",
                         help="run the graph in this ROS namespace (/robot1: /robot1/theta …; /clock stays global)")
     parser.add_argument("--compose", action="store_true",
-                        help="run the three nodes in one process (graph_container): the same numbers, "
-                             "about twice as fast in lockstep; a node can then not be restarted alone")
+                        help="run the three nodes in one process (graph_container): the same numbers; in "
+                             "lockstep with intra-process comms and the recorder composed too (several times "
+                             "faster, see README 'Performance'); a node can then not be restarted alone")
     parser.add_argument("--match-timeout", type=float, default=60.0, metavar="S",
                         help="how long the nodes may take to start and find each other (default: 60 s)")
 
@@ -275,7 +276,8 @@ def _main(args, interrupts: _Interrupts) -> int:
         # progress line shows (every reader costs each publisher a delivery per message).
         graph = Graph(args.config, overrides, mode=args.mode, record_bag=args.record, log_dir=args.log_dir,
                       match_timeout=args.match_timeout, run_metadata=metadata, namespace=args.namespace,
-                      observe="progress" if args.record else "all", compose=args.compose)
+                      observe="progress" if args.record else "all", compose=args.compose,
+                      intra_process=args.compose and args.mode == "lockstep")
         graph.start()
     except GraphError as exc:
         _remove_empty_bag(args.record)               # a failed start leaves nothing behind

@@ -471,8 +471,9 @@ class Graph:
             if self.compose_recorder:                    # ... the recorder too, or 1 if its writing failed
                 report = self.report("recorder") or {}
                 exit_codes["recorder"] = 1 if report.get("failure") else code
+        names = (*self.processes, *self.nodes, *(("recorder",) if self.compose_recorder else ()))
         self._result = GraphResult(
             exit_codes=exit_codes,
-            logs={n: self.log_text(n) for n in (*self.processes, *self.nodes)}, killed=killed, observed=observed,
-            wall_time_s=wall, reports={n: r for n in (*self.processes, *self.nodes) if (r := self.report(n)) is not None})
+            logs={n: self.log_text(n) for n in names}, killed=killed, observed=observed,
+            wall_time_s=wall, reports={n: r for n in names if (r := self.report(n)) is not None})
         return self._result
