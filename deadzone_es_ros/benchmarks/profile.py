@@ -4,7 +4,8 @@ Runs one lockstep graph with the recorder on (separate processes, or ``--compose
 py-spy (``py-spy record --format raw``, sampling at ``--rate`` Hz, non-blocking) to every node
 process, and sorts each process's samples into a few categories by the frames on the stack:
 
-* ``publish``      — ``Publisher.publish``: rclpy message conversion, serialisation, the DDS write
+* ``publish``      — rclpy's ``Publisher.publish``: message conversion, serialisation, the DDS write
+  (an intra-process publication's own work is the node's; a composed recorder's is bag writing)
 * ``take``         — taking a message out of the reader (deserialisation)
 * ``wait``         — the executor's wait on its wait set (idle, or rcl/DDS wake-up work)
 * ``executor``     — the rest of the executor: building the wait set, dispatch
@@ -51,10 +52,10 @@ def categorize(frames: list[str]) -> str:
     text = ";".join(frames)
     if not text.strip():
         return "no frame"
-    if "Publisher.publish" in text:
-        return "publish"
-    if "BagWriter" in text or "/mcap/" in text:
+    if "BagWriter" in text or "/mcap/" in text:       # a composed recorder writes inside a publish
         return "bag writing"
+    if "rclpy/publisher.py" in text:
+        return "publish"
     if "deadzone_es_ros/core/" in text:
         return "core step"
     if "spin_once" not in text:
