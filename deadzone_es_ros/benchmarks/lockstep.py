@@ -3,7 +3,8 @@ side by side as separate processes and composed in one process, with the CPU eac
 per step and a check that the recorder lost nothing.
 
 Every figure comes from this one run. The step time is the span of the /theta samples the
-orchestrator's progress observer received, over their number; CPU per step is each process's
+orchestrator's observer received (it watches /theta alone: every reader costs each publisher a
+delivery), over their number; CPU per step is each process's
 user + system time (``/proc/<pid>/stat``) between the graph being matched and the last step,
 over the steps; "lost" compares the bag's message counts with what a complete lockstep run
 publishes (N per topic, plus one u and one δ for step N).
@@ -64,7 +65,7 @@ def run_variant(configs, t_end: float, name: str, keywords: dict) -> dict:
     work = tempfile.mkdtemp(prefix=f"deadzone-bench-{name}-")
     bag = os.path.join(work, "bag")
     try:
-        with Graph(configs, {"simulation.t_end": t_end}, mode="lockstep", record_bag=bag, observe="progress",
+        with Graph(configs, {"simulation.t_end": t_end}, mode="lockstep", record_bag=bag, observe="steps",
                    log_dir=os.path.join(work, "logs"), **keywords) as graph:
             pids = {process: graph.processes[process].pid for process in graph.processes}
             before = {process: _cpu_seconds(pid) for process, pid in pids.items()}

@@ -44,7 +44,8 @@ from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-expo
 #: runs without a recorder), or ``progress``: θ, δ̂ and J only, for the progress line and the
 #: step count, while the recorder keeps the series (``deadzone-es run --record``). Each reader
 #: costs every publisher one delivery per message: ``progress`` takes 6 of them off each step.
-OBSERVE = ("all", "progress")
+#: ``steps``: θ alone, for the step count and times (``deadzone-es bench graph``'s lockstep run).
+OBSERVE = ("all", "progress", "steps")
 #: The recorder's nice value in a real-time graph (lockstep: 0, the recorder is part of its pace).
 RECORDER_NICE = 10
 #: The node name of this process's observer (root namespace).
@@ -52,6 +53,8 @@ OBSERVER_NODE = "graph_observer"
 #: The process that runs the three nodes when the graph is composed.
 CONTAINER = "graph_container"
 PROGRESS_TOPICS = ("/theta", "/delta_hat", "/cost")
+#: What the observer watches for each ``observe`` but ``all`` (every topic).
+OBSERVED_TOPICS = {"progress": PROGRESS_TOPICS, "steps": ("/theta",)}
 
 
 class GraphError(RuntimeError):
@@ -123,8 +126,8 @@ class Graph:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
         if observe not in OBSERVE:
             raise ValueError(f"observe must be one of {', '.join(OBSERVE)}, not {observe!r}")
-        if observe == "progress" and not record_bag:
-            raise ValueError("observe='progress' needs a recorder (record_bag): it keeps the series")
+        if observe != "all" and not record_bag:
+            raise ValueError(f"observe={observe!r} needs a recorder (record_bag): it keeps the series")
         self.observe = observe
         self.param_files = [os.path.abspath(p) for p in param_files]
         self.overrides = dict(overrides or {})
@@ -250,7 +253,7 @@ class Graph:
         if profiles:                          # this process's observer joins with the same discovery
             os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profiles)
         self.observer = Observer(self.domain_id, self.mode, namespace=self.namespace,
-                                 topics=None if self.observe == "all" else PROGRESS_TOPICS)
+                                 topics=OBSERVED_TOPICS.get(self.observe))
         try:
             if self.record_bag and not self.compose_recorder:
                 self._spawn("recorder", self.recorder_command())
@@ -271,7 +274,8 @@ class Graph:
         deadline = time.monotonic() + timeout_s
         last, changed = None, time.monotonic()
         target = self.published_counts()             # what was published by now (a running graph goes on)
-        while time.monotonic() < deadline and self.processes["recorder"].poll() is None:
+        recorder = self.processes[CONTAINER if self.compose_recorder else "recorder"]
+        while time.monotonic() < deadline and recorder.poll() is None:
             try:
                 with open(path, encoding="utf-8") as fh:
                     progress = json.load(fh)
@@ -288,7 +292,7 @@ class Graph:
 
     def published_counts(self) -> dict[str, int]:
         """Messages per topic the graph has published by now, as far as the observer knows: its
-        own counts; with ``observe='progress'`` the other topics from the step count (lockstep:
+        own counts; with ``observe='progress'`` or ``'steps'`` the other topics from the step count (lockstep:
         one per step plus the topic's extras once all N steps are done; a step in progress may
         still lack its answers, so one less; real time: /measurement, which goes with /theta)."""
         if self.observe == "all":
@@ -379,7 +383,7 @@ class Graph:
         return self.count("/theta") * self.sample_time
 
     def count(self, topic: str) -> int:
-        """Messages of ``topic`` seen (``observe='all'``) or known published (``progress``)."""
+        """Messages of ``topic`` seen (``observe='all'``) or known published (``progress``, ``steps``)."""
         if self.observe == "all":
             return self.observer.count(topic)
         return self.observer.published(topic)
@@ -454,8 +458,10 @@ class Graph:
         try:
             if self.observer and self.mode == "lockstep":
                 self.observer.drain()          # an idle lockstep graph: take what is still queued
-            if self.observer and "recorder" in self.processes:
-                self.wait_for_recorder()       # its publishers alive until it has everything
+            if self.observer and ("recorder" in self.processes or self.compose_recorder):
+                # its publishers alive until it has everything (composed: the last answers of the
+                # loop, u(N) and δ(N), written before the stop signal can cut them off)
+                self.wait_for_recorder()
         finally:
             killed = self._children.stop(grace_s, last=("recorder",))   # even if a signal interrupted the drain
         if self.observer:
