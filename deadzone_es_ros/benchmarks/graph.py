@@ -1,8 +1,9 @@
 """``deadzone-es bench graph``: timing of the node graph, every figure measured in this one run.
 
 1. Lockstep (:mod:`.lockstep`): steps/s and × real time of the 3-node graph with the recorder
-   on, as separate processes and composed in one (``graph_container``), each process's CPU per
-   step, and the bag checked for losses; the earlier versions' figures for reference.
+   on, as separate processes, composed in one (``graph_container``) and composed with
+   intra-process comms and the recorder (``--use-intra-process-comms --record``), each process's
+   CPU per step, and the bag checked for losses; the earlier versions' figures for reference.
 2. Floor: rclpy ping-pong round trip between two processes (Float64, the graph's QoS), median
    and p99: both processes on the nodes' LeanExecutor (the floor the graph runs against), then
    the echo process on SingleThreadedExecutor and, if present, rclpy's EventsExecutor; the
@@ -160,7 +161,7 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
 
 # -- graph runs ----------------------------------------------------------------------------------
 def lockstep_run(configs, t_end: float) -> dict:
-    """Lockstep with the recorder on, separate processes and composed (:mod:`.lockstep`)."""
+    """Lockstep with the recorder on, in each shape of :data:`.lockstep.VARIANTS`."""
     from . import lockstep
 
     return lockstep.run(configs, t_end)
