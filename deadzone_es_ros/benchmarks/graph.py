@@ -245,6 +245,7 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
         print(f"bench graph: real time {time.monotonic() - started:.0f}/{seconds:.0f} s, "
               f"{graph.observer.count('/theta')} θ msgs", file=sys.stderr, flush=True)
 
+    probes = start_machine_probes(probe_dir := tempfile.mkdtemp(prefix="bench-graph-probe-"))
     try:
         # with the recorder, the observer watches θ, δ̂ and J only (all this benchmark reads is /theta):
         # every other reader would cost the nodes a delivery per message
@@ -260,6 +261,8 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
             result = graph.stop()
         recording = recorded_vs_published(os.path.join(bag_dir, "bag"), result.reports) if bag_dir else {}
     finally:
+        machine = stop_machine_probes(probes)
+        shutil.rmtree(probe_dir, ignore_errors=True)
         if bag_dir:
             shutil.rmtree(bag_dir, ignore_errors=True)
     ts = graph.sample_time
@@ -267,6 +270,7 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
     jitter_us = np.abs(periods - ts) * 1e6
     plant = result.reports.get("plant", {})
     controller = result.reports.get("controller", {})
+    seeker = result.reports.get("extremum_seeker", {})
     # what configure_realtime did in each node: its "real time: ..." lines (one per measure) in the node's log
     setups = {name: [line.split("]: real time: ", 1)[1] for line in log.splitlines() if "]: real time: " in line]
               for name, log in result.logs.items()}
@@ -276,6 +280,8 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
             "theta_messages": int(result.observed.counts["/theta"]),
             "theta_rate_hz": result.observed.rate_hz("/theta"),
             "theta_period_jitter_us": _dist(jitter_us),
+            "seeker_theta_jitter_us": seeker.get("theta_receive_jitter_us"),
+            "machine": machine, "on_stalls": on_stalls(plant, machine),
             "send_period_jitter_us": plant.get("send_period_jitter_us"),
             "tick_lateness_us": plant.get("tick_lateness_us"),
             "control_latency_us": plant.get("control_latency_us", {}), "late_controls": plant.get("late_controls"),
@@ -286,6 +292,58 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
             "rss": {name: rss_summary(samples) for name, samples in sorted(memory.items())},
             "recorded_vs_published": recording,
             "_theta_jitter_samples_us": jitter_us, "_plant_histograms": plant.get("histograms", {})}
+
+
+def start_machine_probes(directory: str) -> dict:
+    """One :mod:`.machine_probe` per CPU this process may use, each writing ``probe<cpu>.json``."""
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+    except AttributeError:
+        return {}
+    probes = {}
+    for cpu in cpus:
+        out = os.path.join(directory, f"probe{cpu}.json")
+        probes[cpu] = (subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.machine_probe",
+                                         "--cpu", str(cpu), "--out", out], start_new_session=True,
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), out)
+    return probes
+
+
+def stop_machine_probes(probes: dict) -> dict:
+    """SIGTERM the probes; ``{cpu: what it measured}`` (or ``{"error": …}``)."""
+    for proc, _ in probes.values():
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+    found = {}
+    for cpu, (proc, out) in probes.items():
+        try:
+            _, err = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            err = "did not stop within 10 s"
+        try:
+            with open(out, encoding="utf-8") as fh:
+                found[cpu] = json.load(fh)
+        except (OSError, ValueError):
+            found[cpu] = {"error": (err or "").strip() or f"no result (exit {proc.returncode})"}
+    return found
+
+
+def on_stalls(plant: dict, machine: dict, before_ns: int = 20_000_000) -> dict | None:
+    """How many of the plant's late controls and stalls fell on a stall of the machine: a probe's
+    wake-up late by over its threshold, overlapping the ``before_ns`` before the event (a u is
+    late when it did not come within the period before the tick)."""
+    stalls = sorted((start, start + late) for m in machine.values() for start, late in m.get("stalls", []))
+    if "late_at_ns" not in plant or not machine:
+        return None
+
+    def on_one(t_ns: int) -> bool:          # the stall overlaps [t − before_ns, t]
+        return any(start <= t_ns and end >= t_ns - before_ns for start, end in stalls)
+
+    late = plant.get("late_at_ns") or []
+    missed = [t for t, _ in plant.get("stalls_at") or []]
+    return {"late": len(late), "late_on_stalls": sum(map(on_one, late)),
+            "plant_stalls": len(missed), "plant_stalls_on_stalls": sum(map(on_one, missed))}
 
 
 #: x range of the histogram panels [us]; samples beyond it are counted in the last bin (and said so).
@@ -439,6 +497,9 @@ def _print_realtime(rt: dict) -> None:
     print(f"real time ({rt['seconds']:g} s, recorder {'on' if rt['recorder'] else 'off'}, {rt['theta_messages']} θ msgs): "
           f"/theta {_fmt(rt['theta_rate_hz'], ' Hz', 2)}; stopped: {rt['reason']}, exit codes {rt['exit_codes']}")
     print(f"/theta period jitter, receive side : {_dist_line(rt['theta_period_jitter_us'])}")
+    if rt.get("seeker_theta_jitter_us"):
+        print(f"/theta period jitter, at the seeker: {_dist_line(rt['seeker_theta_jitter_us'])} "
+              "(its reader's reception stamps)")
     print(f"/theta period jitter, send side    : {_dist_line(rt['send_period_jitter_us'])}")
     print(f"plant tick lateness vs t0 + k Ts   : {_dist_line(rt['tick_lateness_us'])}")
     print(f"control latency                    : {_dist_line(rt['control_latency_us'])}")
@@ -447,6 +508,19 @@ def _print_realtime(rt: dict) -> None:
               "(measurement received → u published)")
     print(f"late controls {rt['late_controls']} of {rt['plant_steps']} steps, missed steps {rt['missed_steps']}, "
           f"watchdog trips {rt['watchdog_trips']}, plant GC collections at the safe point {rt['gc_collections']}")
+    for cpu, m in sorted((rt.get("machine") or {}).items()):
+        if "error" in m:
+            print(f"machine probe, CPU {cpu}: {m['error']}")
+            continue
+        print(f"machine probe, CPU {cpu} ({', '.join(m['setup'][:2])}): wake-up lateness every "
+              f"{m['period_us']:g} us {_dist_line(m['lateness_us'])}; {m['stall_count']} stalls > "
+              f"{m['stall_us']:g} us; steal {_fmt(m['steal_ms'], ' ms', 0)}")
+    found = rt.get("on_stalls")
+    if found:
+        print(f"on a machine stall: {found['late_on_stalls']} of {found['late']} late controls, "
+              f"{found['plant_stalls_on_stalls']} of the plant's {found['plant_stalls']} stalls "
+              "(a probe's stall within the 20 ms before)")
+
     def mib(kib):
         return _fmt(None if kib is None else kib / 1024, " MiB")
 

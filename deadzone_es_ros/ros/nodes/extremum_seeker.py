@@ -21,6 +21,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from ...core.loop import build_seeker
+from ...core.summary import Histogram
 from ...io.state_file import StateFileError, read_delta_hat, write_delta_hat
 from ...core.topology import BY_NAME, published_by, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
@@ -55,6 +56,12 @@ class ExtremumSeekerNode(Node):
                 self.get_logger().info(f"resumed delta_hat = {float(self.seeker.delta_hat[0]):.6g} from "
                                        f"'{self.state_file}' (~/reset returns to delta_hat(0))")
         self._last_theta_s = None
+        # real time: |Δt − Ts| between the θ samples as this node's reader received them (its
+        # reception stamps): the period jitter where θ is used, 1 µs bins to 100 ms
+        self.theta_jitter_us = Histogram(width=1.0, bins=100_000)
+        self._theta_jitter_max_us = 0.0
+        self._theta_received_ns: int | None = None
+        self._period_ns = int(round(config.sample_time * 1e9))
         self.answered = 0              # θ samples answered (each: one message on every output)
         self.collector = None          # real time, realtime.gc freeze: GC after answers
         if self.mode == "realtime":    # before any publisher is seen (see the controller)
@@ -118,6 +125,8 @@ class ExtremumSeekerNode(Node):
         self.seq_theta(info)
         if not self.ready and self.mode == "lockstep":    # real time: answer whatever arrives
             return
+        if self.mode == "realtime":
+            self._theta_received(info.get("received_timestamp") if info else None)
         self._last_theta_s = time.monotonic()
         if self.guard_theta.accept(msg.data):
             refilling = self.seeker.refill > 0
@@ -137,13 +146,27 @@ class ExtremumSeekerNode(Node):
         if self.collector is not None:
             self.collector.answered()
 
+    def _theta_received(self, received_ns: int | None) -> None:
+        if not received_ns:
+            return
+        previous, self._theta_received_ns = self._theta_received_ns, received_ns
+        if previous is not None:
+            jitter = abs(received_ns - previous - self._period_ns) / 1e3
+            self.theta_jitter_us.add(jitter)
+            self._theta_jitter_max_us = max(self._theta_jitter_max_us, jitter)
+
     def report(self) -> dict:
-        """What the seeker published per topic (δ(0) once more on /delta) and refused."""
+        """What the seeker published per topic (δ(0) once more on /delta) and refused; real time:
+        the /theta period jitter as its reader received the samples."""
         published = {topic.name: self.answered + (topic.series == "delta" and self.started)
                      for topic in _OUTPUTS}
+        jitter = self.theta_jitter_us
         return {"mode": self.mode, "published": published, "rejected_theta": self.guard_theta.rejected,
                 "refused_theta": self.gate_theta.refused,
-                "delta_hat": float(self.seeker.delta_hat[0])}
+                "delta_hat": float(self.seeker.delta_hat[0]),
+                "theta_receive_jitter_us": {**jitter.percentiles((50, 90, 99, 99.9)),
+                                            "max": self._theta_jitter_max_us if len(jitter) else None,
+                                            "n": len(jitter)}}
 
     def on_enable(self, request, response):
         self.seeker.set_enabled(request.data)

@@ -41,6 +41,8 @@ from ..qos import command_reader_qos, topic_qos
 from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
 
 TILT_EXIT_STATUS = 3
+#: Real time: late controls and stalls whose times the report keeps (the counts go on).
+EVENTS_KEPT = 1000
 _MEASUREMENT, _THETA, _CLOCK, _U = (BY_NAME[t] for t in ("/measurement", "/theta", "/clock", "/u"))
 
 
@@ -66,6 +68,10 @@ class PlantNode(Node):
         self.u_fresh = False       # a new u arrived since the last real-time tick
         self.late_controls = 0
         self.missed_steps = 0
+        # real time: when (CLOCK_MONOTONIC ns, shared by every process here) the first
+        # EVENTS_KEPT late controls and stalls (tick, periods missed) happened, for bench graph
+        self.late_at_ns: list[int] = []
+        self.stalls_at: list[tuple[int, int]] = []
         self.watchdog_trips = 0
         self.command_timeout = config.parameters["command_timeout"]
         self._last_u_s: float | None = None     # monotonic time of the last valid u (real time)
@@ -159,13 +165,15 @@ class PlantNode(Node):
                 "histograms": {"control_latency_us": bins(self.latencies_us),
                                "tick_lateness_us": bins(self.lateness_us),
                                "send_period_jitter_us": bins(self.send_jitter_us)},
+                "late_at_ns": self.late_at_ns, "stalls_at": self.stalls_at,
                 "realtime_setup": self.realtime_setup,
                 "gc_collections": self._gc_point.collections if self._gc_point is not None else None}
 
     def finish(self):
         if self.mode == "realtime":
             self.stop_loop()
-            summary = {key: value for key, value in self.report().items() if key != "histograms"}
+            summary = {key: value for key, value in self.report().items()
+                       if key not in ("histograms", "late_at_ns", "stalls_at")}
             print(f"[plant] realtime statistics: {json.dumps(summary)}", file=sys.stderr, flush=True)
         if self.context.ok():
             try:
@@ -288,6 +296,8 @@ class PlantNode(Node):
                 # after the publication, long before the next deadline: bookkeeping, logs, GC, next messages
                 if tick.missed:
                     self.missed_steps += tick.missed
+                    if len(self.stalls_at) < EVENTS_KEPT:
+                        self.stalls_at.append((tick.now_ns, tick.missed))
                     if tick.missed >= 10:
                         self.get_logger().warning(
                             f"stalled for {tick.missed} periods: skipped to now (never replayed with a stale u); "
@@ -383,6 +393,8 @@ class PlantNode(Node):
             self.u_fresh = False
         if self.k > 0 and not fresh:
             self.late_controls += 1
+            if len(self.late_at_ns) < EVENTS_KEPT:
+                self.late_at_ns.append(round(now * 1e9))
         # the controller's silence counts from its last u, or from when the plant (re)started asking
         timed_out = last_u_s is None or now - max(last_u_s, self._asking_since_s) > self.command_timeout
         if timed_out and not self._motor_off:

@@ -1,0 +1,122 @@
+"""The machine's own wake-up latency, next to the graph (``deadzone-es bench graph`` real time).
+
+One probe process per CPU, pinned to it, at the highest SCHED_FIFO priority the OS grants (it
+says when it gets none), sleeps to absolute deadlines every ``--period-us`` on CLOCK_MONOTONIC
+(the plant's own sleeper) and records how late each wake-up is. A wake-up late by more than
+``--stall-us`` is a *stall*: nothing on that CPU, however high its priority, could run then —
+the vCPU was descheduled by the hypervisor, or the kernel held the CPU. Each stall's start
+(CLOCK_MONOTONIC, the clock every process on the machine shares) and length are kept, so the
+benchmark can tell which late controls fell on one. ``/proc/stat``'s steal time of the CPU
+(time the hypervisor ran something else) is read at the start and at the end.
+
+    python -m deadzone_es_ros.benchmarks.machine_probe --cpu 0 --out probe0.json   # until SIGTERM/SIGINT
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import signal
+import sys
+import time
+
+#: Stalls kept at most (the count goes on).
+MAX_STALLS = 10_000
+
+
+def steal_ms(cpu: int) -> float | None:
+    """Steal time of ``cpu`` so far [ms] (``/proc/stat``, 8th field), None where unknown."""
+    try:
+        with open("/proc/stat", encoding="ascii") as fh:
+            for line in fh:
+                fields = line.split()
+                if fields and fields[0] == f"cpu{cpu}":
+                    return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def configure_probe(cpu: int) -> list[str]:
+    """This process on ``cpu`` alone, at the top SCHED_FIFO priority, no GC: what was done."""
+    from ..ros.realtime import set_timer_slack
+
+    setup = []
+    try:
+        os.sched_setaffinity(0, {cpu})
+        setup.append(f"pinned to CPU {cpu}")
+    except (AttributeError, OSError) as exc:
+        setup.append(f"not pinned ({exc})")
+    try:
+        top = os.sched_get_priority_max(os.SCHED_FIFO)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(top))
+        setup.append(f"SCHED_FIFO {top}")
+    except (AttributeError, OSError) as exc:
+        setup.append(f"normal priority (SCHED_FIFO refused: {exc})")
+    setup.append(set_timer_slack())
+    gc.disable()
+    return setup
+
+
+def probe(cpu: int, period_ns: int, stall_ns: int, stop, setup: list[str] | None = None) -> dict:
+    """Sleep to t0 + k·period until ``stop()``; the lateness distribution and the stalls."""
+    from ..core.summary import Histogram
+    from ..ros.realtime import absolute_sleeper
+
+    sleep_until = absolute_sleeper()
+    lateness = Histogram(width=1.0, bins=100_000)
+    stalls: list[tuple[int, int]] = []
+    stall_count = 0
+    worst = 0
+    steal_start = steal_ms(cpu)
+    start = time.monotonic_ns()
+    deadline = start + period_ns
+    while not stop():
+        sleep_until(deadline)
+        now = time.monotonic_ns()
+        late = now - deadline
+        lateness.add(late / 1e3)
+        worst = max(worst, late)
+        if late > stall_ns:
+            stall_count += 1
+            if len(stalls) < MAX_STALLS:
+                stalls.append((deadline, late))
+        # the next deadline after now: a stall is not replayed as a burst of wake-ups
+        deadline += period_ns * max(1, (now - deadline) // period_ns + 1)
+    steal_end = steal_ms(cpu)
+    return {"cpu": cpu, "setup": setup or [], "period_us": period_ns / 1e3, "stall_us": stall_ns / 1e3,
+            "seconds": (time.monotonic_ns() - start) / 1e9,
+            "lateness_us": {**lateness.percentiles((50, 90, 99, 99.9, 99.99)), "max": worst / 1e3, "n": len(lateness)},
+            "stall_count": stall_count, "stalls": stalls,
+            "steal_ms": None if steal_start is None or steal_end is None else steal_end - steal_start}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="machine_probe", description=__doc__.splitlines()[0])
+    parser.add_argument("--cpu", type=int, required=True)
+    parser.add_argument("--period-us", type=float, default=1000.0)
+    parser.add_argument("--stall-us", type=float, default=1000.0)
+    parser.add_argument("--out", required=True)
+    args = parser.parse_args(argv)
+    if args.cpu < 0 or args.period_us <= 0 or args.stall_us <= 0:
+        print("machine_probe: error: --cpu must be >= 0, --period-us and --stall-us > 0", file=sys.stderr)
+        return 2
+    stopping = []
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, lambda *_: stopping.append(True))
+    setup = configure_probe(args.cpu)
+    print(f"machine_probe: CPU {args.cpu}: {'; '.join(setup)}", file=sys.stderr, flush=True)
+    result = probe(args.cpu, int(args.period_us * 1e3), int(args.stall_us * 1e3), lambda: bool(stopping), setup)
+    try:
+        with open(args.out, "w", encoding="utf-8") as fh:
+            json.dump(result, fh)
+    except OSError as exc:
+        print(f"machine_probe: error: cannot write '{args.out}': {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
