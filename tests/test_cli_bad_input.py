@@ -34,6 +34,7 @@ def _one_line_exit_2(proc, *words):
     (("bench", "restart", "--repeats", "0"), ("--repeats",)),
     (("bench", "restart", "--nodes", "plant,bogus"), ("--nodes", "bogus")),
     (("bench", "restart", "--json", "/proc/no/such/dir/r.json"), ("--json",)),
+    (("bench", "graph", "--realtime-only", "--probe-period-us", "5"), ("--probe-period-us",)),
 ])
 def test_bad_values_and_paths_are_refused_before_anything_runs(args, words):
     _one_line_exit_2(_cli(*args), *words)

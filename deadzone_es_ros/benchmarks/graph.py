@@ -51,6 +51,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--realtime-priority", type=int, default=None, metavar="P",
                         help="realtime.priority for every node (SCHED_FIFO 1-99 where permitted; default: "
                              "the parameter files')")
+    parser.add_argument("--probe-period-us", type=float, default=10_000.0, metavar="US",
+                        help="the machine probe's wake-up period, one probe per CPU at the top SCHED_FIFO "
+                             "priority (default 10000: 100 Hz, little load on the graph; 0: no probe)")
 
 
 def _pct(values, q) -> float | None:
@@ -218,7 +221,8 @@ def recorded_vs_published(bag_path: str, reports: dict) -> dict:
     return dict(sorted(out.items()))
 
 
-def realtime_run(configs, seconds: float, record: bool = True, overrides: dict | None = None) -> dict:
+def realtime_run(configs, seconds: float, record: bool = True, overrides: dict | None = None,
+                 probe_period_us: float = 10_000.0) -> dict:
     """The real-time graph for ``seconds`` of wall time (recorder on unless ``record`` is False),
     with a progress line every 10 s; the distributions it measured."""
     import shutil
@@ -245,7 +249,8 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
         print(f"bench graph: real time {time.monotonic() - started:.0f}/{seconds:.0f} s, "
               f"{graph.observer.count('/theta')} θ msgs", file=sys.stderr, flush=True)
 
-    probes = start_machine_probes(probe_dir := tempfile.mkdtemp(prefix="bench-graph-probe-"))
+    probe_dir = tempfile.mkdtemp(prefix="bench-graph-probe-")
+    probes = start_machine_probes(probe_dir, probe_period_us) if probe_period_us else {}
     try:
         # with the recorder, the observer watches θ, δ̂ and J only (all this benchmark reads is /theta):
         # every other reader would cost the nodes a delivery per message
@@ -294,7 +299,7 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
             "_theta_jitter_samples_us": jitter_us, "_plant_histograms": plant.get("histograms", {})}
 
 
-def start_machine_probes(directory: str) -> dict:
+def start_machine_probes(directory: str, period_us: float) -> dict:
     """One :mod:`.machine_probe` per CPU this process may use, each writing ``probe<cpu>.json``."""
     try:
         cpus = sorted(os.sched_getaffinity(0))
@@ -304,7 +309,8 @@ def start_machine_probes(directory: str) -> dict:
     for cpu in cpus:
         out = os.path.join(directory, f"probe{cpu}.json")
         probes[cpu] = (subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.machine_probe",
-                                         "--cpu", str(cpu), "--out", out], start_new_session=True,
+                                         "--cpu", str(cpu), "--period-us", f"{period_us:g}", "--out", out],
+                                        start_new_session=True,
                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), out)
     return probes
 
@@ -417,6 +423,8 @@ def _check_realtime_arguments(args) -> dict:
     overrides = {}
     if args.realtime_priority is not None:
         overrides["realtime.priority"] = check_value(SPECS["realtime.priority"], args.realtime_priority)
+    if not (args.probe_period_us == 0 or 100 <= args.probe_period_us <= 1e6):
+        raise CliError(f"--probe-period-us must be 0 (no probe) or in [100, 1e6], got {args.probe_period_us:g}")
     return overrides
 
 
@@ -435,7 +443,7 @@ def main(args) -> int:
     print(f"bench graph: real-time run ({args.realtime_seconds:g} s, recorder "
           f"{'off' if args.no_record else 'on'}) ...", file=sys.stderr, flush=True)
     figures["realtime"] = realtime_run(configs, args.realtime_seconds, record=not args.no_record,
-                                       overrides=realtime_overrides)
+                                       overrides=realtime_overrides, probe_period_us=args.probe_period_us)
     figures["bench_wall_s"] = time.monotonic() - started
     _print(figures)
     if args.histogram:
