@@ -77,6 +77,10 @@ def echo_main(executor_kind: str) -> int:
     node = rclpy.create_node("bench_echo", start_parameter_services=False)
     pub = node.create_publisher(Float64, "/bench_pong", DATA_QOS)
     node.create_subscription(Float64, "/bench_ping", pub.publish, DATA_QOS)
+    priority = int(os.environ.get(ECHO_PRIORITY_ENV, "0") or 0)
+    if priority:                  # the real-time nodes' treatment (bench graph's floor at SCHED_FIFO)
+        from ..ros.realtime import configure_realtime
+        configure_realtime(priority=priority, lock_memory=True, gc_mode="freeze", switch_interval=1e-4)
     if executor_kind == "events":
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
@@ -96,9 +100,34 @@ def echo_main(executor_kind: str) -> int:
     return 0
 
 
-def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0) -> dict:
+#: The echo process's SCHED_FIFO priority (0: normal), for the real-time floor.
+ECHO_PRIORITY_ENV = "DEADZONE_ES_BENCH_ECHO_PRIORITY"
+#: The priority of the floor measured at SCHED_FIFO: the controller's in config/realtime.yaml.
+FLOOR_PRIORITY = 70
+
+
+def _set_fifo_all_threads(priority: int) -> bool:
+    """Every thread of this process at SCHED_FIFO ``priority`` (0: back to normal); False when refused."""
+    from ..ros.realtime import RealOs
+
+    system = RealOs()
+    policy, param = ((os.SCHED_FIFO, os.sched_param(priority)) if priority else (os.SCHED_OTHER, os.sched_param(0)))
+    try:
+        for tid in system.threads():
+            try:
+                os.sched_setscheduler(tid, policy, param)
+            except ProcessLookupError:
+                continue
+    except (AttributeError, OSError):
+        return False
+    return True
+
+
+def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0, priority: int = 0) -> dict:
     """Round trips from this process through an echo process; both on the graph nodes'
-    LeanExecutor for ``lean``, else this side on SingleThreadedExecutor."""
+    LeanExecutor for ``lean``, else this side on SingleThreadedExecutor. ``priority`` > 0: both
+    processes at SCHED_FIFO (the echo also with the nodes' other real-time measures) for the
+    round trips, where permitted: the floor of a real-time control latency."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -109,7 +138,8 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
     DATA_QOS = qos_profile(_DATA)
 
     child = subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.graph", "--echo", executor_kind],
-                             env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                             env={**env, ECHO_PRIORITY_ENV: str(priority)}, start_new_session=True,
+                             stdout=subprocess.DEVNULL,
                              stderr=subprocess.PIPE, text=True)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]), signal_handler_options=SignalHandlerOptions.NO)
@@ -132,6 +162,8 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
             executor.spin_once(timeout_sec=0.1)
         if not got:
             status = "echo never answered"
+        if priority and status == "ok" and not _set_fifo_all_threads(priority):
+            status = "SCHED_FIFO refused"
         stop_at = time.monotonic() + timeout_s
         for i in range(pings if status == "ok" else 0):
             got.clear()
@@ -146,6 +178,8 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
                 break
             rtts.append(time.perf_counter() - t0)
     finally:
+        if priority:
+            _set_fifo_all_threads(0)
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
@@ -157,7 +191,7 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
             os.killpg(child.pid, signal.SIGKILL)
             child.wait()
             exit_note = "ignored SIGINT for 3 s (SIGKILL)"
-    return {"executor": executor_kind, "status": status, "round_trips": len(rtts),
+    return {"executor": executor_kind, "priority": priority, "status": status, "round_trips": len(rtts),
             "rtt_median_us": None if not rtts else _pct(rtts, 50) * 1e6,
             "rtt_p99_us": None if not rtts else _pct(rtts, 99) * 1e6, "echo_process": exit_note}
 
@@ -469,6 +503,9 @@ def _lockstep_and_ping_pong(args, configs, env, figures) -> None:
     for kind in kinds:
         print(f"bench graph: ping-pong, echo on {kind} executor ...", file=sys.stderr, flush=True)
         figures["ping_pong"].append(ping_pong(kind, args.pings, env))
+    # the floor of the real-time control latency: both sides at the controller's SCHED_FIFO priority
+    print(f"bench graph: ping-pong at SCHED_FIFO {FLOOR_PRIORITY} ...", file=sys.stderr, flush=True)
+    figures["ping_pong"].append(ping_pong("lean", args.pings, env, priority=FLOOR_PRIORITY))
     floor = figures["ping_pong"][0]["rtt_median_us"]
     figures["step_time_over_rtt"] = {name: None if not floor else v["step_time_us"] / floor
                                      for name, v in figures["lockstep"].items()}
@@ -486,7 +523,8 @@ def _print(f: dict) -> None:
         for line in print_lines(f["lockstep"], f["ping_pong"][0]["rtt_median_us"]):
             print(line)
         for pp in f["ping_pong"]:
-            print(f"ping-pong RTT (echo {pp['executor']:6s}): median {_fmt(pp['rtt_median_us'], ' us')}, "
+            label = pp["executor"] + (f", SCHED_FIFO {pp['priority']}" if pp.get("priority") else "")
+            print(f"ping-pong RTT (echo {label:6s}): median {_fmt(pp['rtt_median_us'], ' us')}, "
                   f"p99 {_fmt(pp['rtt_p99_us'], ' us')} over {pp['round_trips']} round trips [{pp['status']}; "
                   f"echo {pp['echo_process']}]")
         print("lockstep step / RTT   : " + ", ".join(f"{name} {_fmt(r, '', 2)}"
