@@ -33,6 +33,12 @@ import time
 import numpy as np
 
 
+#: The machine probe's default period [us]: a wake-up every 7.3 ms drifts across the 10 ms loop
+#: (at 10 ms it would preempt the same instant of every control, or never), and sees any stall
+#: longer than that, which is what a late control takes.
+PROBE_PERIOD_US = 7300.0
+
+
 def add_arguments(parser) -> None:
     parser.add_argument("--config", action="append", metavar="FILE",
                         help="parameter file(s) (default: the package's config/physical.yaml)")
@@ -51,9 +57,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--realtime-priority", type=int, default=None, metavar="P",
                         help="realtime.priority for every node (SCHED_FIFO 1-99 where permitted; default: "
                              "the parameter files')")
-    parser.add_argument("--probe-period-us", type=float, default=10_000.0, metavar="US",
+    parser.add_argument("--probe-period-us", type=float, default=PROBE_PERIOD_US, metavar="US",
                         help="the machine probe's wake-up period, one probe per CPU at the top SCHED_FIFO "
-                             "priority (default 10000: 100 Hz, little load on the graph; 0: no probe)")
+                             f"priority (default {PROBE_PERIOD_US:g}: little load on the graph, and no divisor "
+                             "or multiple of the 10 ms loop, so it does not lock onto one phase of it; 0: no probe)")
 
 
 def _pct(values, q) -> float | None:
@@ -256,7 +263,7 @@ def recorded_vs_published(bag_path: str, reports: dict) -> dict:
 
 
 def realtime_run(configs, seconds: float, record: bool = True, overrides: dict | None = None,
-                 probe_period_us: float = 10_000.0) -> dict:
+                 probe_period_us: float = PROBE_PERIOD_US) -> dict:
     """The real-time graph for ``seconds`` of wall time (recorder on unless ``record`` is False),
     with a progress line every 10 s; the distributions it measured."""
     import shutil
