@@ -109,3 +109,12 @@ def test_in_process_subscribers_are_in_the_ros_graph_and_deliveries_skip_dds(gra
     assert line, result.logs["graph_container"]
     delivered, wakeups = (int(word) for word in line[0].split() if word.isdigit())
     assert delivered >= 4 * 200 and wakeups < delivered        # θ, measurement, δ, u: each step
+
+
+@pytest.mark.graph
+def test_a_composed_recorder_refuses_to_lower_the_containers_threads_in_one_line(tmp_path):
+    done = _container("--record", str(tmp_path / "bag"), params=["nice:=5"])
+    assert done.returncode == 2, done.stderr
+    errors = [line for line in done.stderr.splitlines() if "error" in line]
+    assert len(errors) == 1 and "'nice'" in errors[0] and "Traceback" not in done.stderr, done.stderr
+    assert not (tmp_path / "bag").exists()                  # refused before the bag is created

@@ -47,9 +47,10 @@ FLAG = INTRA_PROCESS_FLAG
 
 
 class IntraProcessPublisher:
-    """A composed node's publisher of an in-process topic: in-process subscribers get the message
-    object (queued on the bus), DDS gets it when anyone else is matched. Answers what the nodes
-    ask of an rclpy publisher (``topic_name``, ``get_subscription_count``, ``wait_for_all_acked``)."""
+    """A composed node's publisher: in-process subscribers get the message object (queued on the
+    bus), a composed recorder writes it at once, DDS gets it when anyone else is matched. Answers
+    what the nodes ask of an rclpy publisher (``topic_name``, ``get_subscription_count``,
+    ``wait_for_all_acked``)."""
 
     def __init__(self, bus: "IntraProcessBus", dds_publisher):
         self._bus = bus
