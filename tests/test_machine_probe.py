@@ -49,3 +49,26 @@ def test_the_probe_writes_its_result_when_signalled(tmp_path):
     found = json.loads(out.read_text())
     assert found["cpu"] == 0 and found["setup"][0] == "pinned to CPU 0"
     assert set(found["lateness_us"]) >= {"p50", "p99", "max", "n"} and found["stall_count"] == len(found["stalls"])
+
+
+def test_the_histogram_png_draws_the_seeker_and_the_machine_probes_next_to_the_plant(tmp_path):
+    import numpy as np
+
+    from deadzone_es_ros.benchmarks.graph import write_histogram
+    from deadzone_es_ros.core.summary import Histogram
+
+    def sparse(*values):
+        hist = Histogram(width=1.0, bins=100_000)
+        for v in values:
+            hist.add(v)
+        return hist.sparse()
+
+    rt = {"seconds": 1.0, "theta_messages": 3, "recorder": True, "late_controls": 0, "missed_steps": 0,
+          "_theta_jitter_samples_us": np.array([10.0, 20.0, 9000.0]),
+          "_plant_histograms": {"send_period_jitter_us": sparse(5, 6), "tick_lateness_us": sparse(1, 2),
+                                "control_latency_us": sparse(500, 600)},
+          "_seeker_histogram": sparse(50, 60), "_machine_histograms": {0: sparse(54, 7000), 1: sparse(60)}}
+    assert sparse(3.5, 3.5, 7)["bins"] == {"3": 2, "7": 1}
+    path = tmp_path / "rt.png"
+    write_histogram(str(path), rt)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -337,7 +337,9 @@ def realtime_run(configs, seconds: float, record: bool = True, overrides: dict |
             "plant_steps": plant.get("ticks"), "exit_codes": result.exit_codes, "realtime_setup": setups,
             "rss": {name: rss_summary(samples) for name, samples in sorted(memory.items())},
             "recorded_vs_published": recording,
-            "_theta_jitter_samples_us": jitter_us, "_plant_histograms": plant.get("histograms", {})}
+            "_theta_jitter_samples_us": jitter_us, "_plant_histograms": plant.get("histograms", {}),
+            "_seeker_histogram": seeker.get("theta_receive_jitter_bins"),
+            "_machine_histograms": {cpu: m.get("histogram") for cpu, m in machine.items() if m.get("histogram")}}
 
 
 def start_machine_probes(directory: str, period_us: float) -> dict:
@@ -431,10 +433,13 @@ def write_histogram(path: str, rt: dict, width_us: float = 10.0) -> None:
     hist = rt.get("_plant_histograms", {})
     fig, axes = plt.subplots(3, 1, figsize=(9, 10), constrained_layout=True)
     draw(axes[0], counts_of(rt["_theta_jitter_samples_us"]), "receive side (observer)")
+    draw(axes[0], from_bins(rt.get("_seeker_histogram")), "at the seeker (its reader's reception stamps)")
     draw(axes[0], from_bins(hist.get("send_period_jitter_us")), "send side (plant)")
     axes[0].set_title("/theta period jitter |Δt − Ts|")
     draw(axes[1], from_bins(hist.get("tick_lateness_us")), "tick lateness vs t0 + k·Ts")
-    axes[1].set_title("plant tick lateness against its absolute deadline")
+    for cpu, entry in sorted((rt.get("_machine_histograms") or {}).items()):
+        draw(axes[1], from_bins(entry), f"machine: a sleeper at top SCHED_FIFO on CPU {cpu}")
+    axes[1].set_title("plant tick lateness against its absolute deadline; the machine's own wake-up lateness")
     draw(axes[2], from_bins(hist.get("control_latency_us")), "measurement published → u received")
     axes[2].set_title("control latency")
     for ax, goal in zip(axes, (GOALS_US["period_jitter"], GOALS_US["period_jitter"], GOALS_US["control_latency"])):

@@ -89,7 +89,7 @@ def probe(cpu: int, period_ns: int, stall_ns: int, stop, setup: list[str] | None
     return {"cpu": cpu, "setup": setup or [], "period_us": period_ns / 1e3, "stall_us": stall_ns / 1e3,
             "seconds": (time.monotonic_ns() - start) / 1e9,
             "lateness_us": {**lateness.percentiles((50, 90, 99, 99.9, 99.99)), "max": worst / 1e3, "n": len(lateness)},
-            "stall_count": stall_count, "stalls": stalls,
+            "stall_count": stall_count, "stalls": stalls, "histogram": lateness.sparse(),
             "steal_ms": None if steal_start is None or steal_end is None else steal_end - steal_start}
 
 

@@ -92,6 +92,11 @@ class Histogram:
     def __len__(self) -> int:
         return int(self.counts.sum())
 
+    def sparse(self) -> dict:
+        """``{"width_us": width, "bins": {index: count}}`` of the non-empty bins (a report's form)."""
+        nonzero = np.flatnonzero(self.counts)
+        return {"width_us": self.width, "bins": {str(int(i)): int(self.counts[i]) for i in nonzero}}
+
     def percentiles(self, qs=(50, 99)) -> dict:
         """``{"p50": …}``: the upper edge of the bin holding each percentile (None when empty)."""
         total = len(self)

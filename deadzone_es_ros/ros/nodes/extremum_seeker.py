@@ -166,7 +166,8 @@ class ExtremumSeekerNode(Node):
                 "delta_hat": float(self.seeker.delta_hat[0]),
                 "theta_receive_jitter_us": {**jitter.percentiles((50, 90, 99, 99.9)),
                                             "max": self._theta_jitter_max_us if len(jitter) else None,
-                                            "n": len(jitter)}}
+                                            "n": len(jitter)},
+                "theta_receive_jitter_bins": jitter.sparse()}
 
     def on_enable(self, request, response):
         self.seeker.set_enabled(request.data)

@@ -155,16 +155,12 @@ class PlantNode(Node):
             out["n"] = len(hist)
             return out
 
-        def bins(hist):
-            nz = np.flatnonzero(hist.counts)
-            return {"width_us": hist.width, "bins": {str(int(i)): int(hist.counts[i]) for i in nz}}
-
         return {"control_latency_us": dist(self.latencies_us, "latency"),
                 "tick_lateness_us": dist(self.lateness_us, "lateness"),
                 "send_period_jitter_us": dist(self.send_jitter_us, "send_jitter"),
-                "histograms": {"control_latency_us": bins(self.latencies_us),
-                               "tick_lateness_us": bins(self.lateness_us),
-                               "send_period_jitter_us": bins(self.send_jitter_us)},
+                "histograms": {"control_latency_us": self.latencies_us.sparse(),
+                               "tick_lateness_us": self.lateness_us.sparse(),
+                               "send_period_jitter_us": self.send_jitter_us.sparse()},
                 "late_at_ns": self.late_at_ns, "stalls_at": self.stalls_at,
                 "realtime_setup": self.realtime_setup,
                 "gc_collections": self._gc_point.collections if self._gc_point is not None else None}
