@@ -57,12 +57,14 @@ def test_a_composed_recorded_run_reads_its_summary_from_the_bag(tmp_path):
     assert json.loads(again.stdout)["delta_hat_final"] == summary["delta_hat_final"]
 
 
-def _container(*own, params=()):
+def _container(*own, params=(), files=()):
     import subprocess
 
     from deadzone_es_ros.ros.orchestration.graph import find_executable
 
     cmd = [find_executable("graph_container"), *own, "--ros-args", "--params-file", PHYSICAL]
+    for path in files:
+        cmd += ["--params-file", path]
     for p in params:
         cmd += ["-p", p]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
@@ -71,11 +73,42 @@ def _container(*own, params=()):
 @pytest.mark.parametrize("own, words", [
     (("--use-intra-proces-comms",), "unknown argument"),
     (("--record-metadata", "meta.json"), "--record-metadata needs --record"),
+    (("--record",), "expected one argument"),
 ])
 def test_the_container_refuses_a_bad_option_in_one_line_with_status_2(own, words):
     done = _container(*own)
     assert done.returncode == 2 and words in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_the_container_refuses_bad_ros_arguments_in_one_line_with_status_2():
+    import subprocess
+
+    from deadzone_es_ros.ros.orchestration.graph import find_executable
+
+    done = subprocess.run([find_executable("graph_container"), "--ros-args", "--params-file"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "bad ROS arguments" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+@pytest.mark.parametrize("recorder_params, params, words", [
+    ("", ["mode:='realtime'"], "needs mode lockstep"),
+    ("topics: ['/theta']", [], "keep /clock"),
+])
+@pytest.mark.graph
+def test_a_composed_recorder_is_refused_in_real_time_and_without_its_clock(tmp_path, recorder_params, params,
+                                                                           words):
+    own = ("--record", str(tmp_path / "bag"))
+    if recorder_params:          # the recorder's own parameters: a file section (-p would reach every node)
+        extra = tmp_path / "recorder.yaml"
+        extra.write_text(f"/**/recorder:\n  ros__parameters:\n    {recorder_params}\n")
+        done = _container(*own, params=params, files=(str(extra),))
+    else:
+        done = _container(*own, params=params)
+    assert done.returncode == 2, done.stderr
+    errors = [line for line in done.stderr.splitlines() if "error" in line]
+    assert len(errors) == 1 and words in errors[0] and "Traceback" not in done.stderr, done.stderr
 
 
 @pytest.mark.graph

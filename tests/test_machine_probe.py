@@ -8,22 +8,34 @@ from deadzone_es_ros.benchmarks.graph import on_stalls
 from deadzone_es_ros.benchmarks.machine_probe import probe
 
 
-def test_the_probe_counts_every_wake_up_and_keeps_only_stalls_beyond_its_threshold():
-    wakeups = iter(range(50))
-    found = probe(0, period_ns=1_000_000, stall_ns=1_000_000, stop=lambda: next(wakeups, None) is None)
-    assert found["lateness_us"]["n"] == 50
-    assert found["stall_count"] == len(found["stalls"])
-    assert all(late > 1_000_000 for _, late in found["stalls"])
-    assert found["lateness_us"]["max"] >= found["lateness_us"]["p50"] >= 0
+def test_the_probe_measures_each_wake_up_keeps_the_stalls_and_never_replays_missed_periods():
+    """A fake clock: the sleeper returns as late as the script says (no real time involved)."""
+    ms = 1_000_000
+    late_by = iter([10_000, 20_000, 5 * ms, 30_000, 1_500_000, 40_000])
+    clock = {"now": 0}
+    asked = []
+
+    def sleep_until(deadline):
+        asked.append(deadline)
+        clock["now"] = deadline + next(late_by)
+
+    found = probe(0, period_ns=ms, stall_ns=ms, stop=lambda: len(asked) == 6,
+                  clock=lambda: clock["now"], sleep_until=sleep_until)
+    assert found["lateness_us"]["n"] == 6 and found["lateness_us"]["max"] == 5000.0
+    assert found["stalls"] == [(3 * ms, 5 * ms), (10 * ms, 1_500_000)] and found["stall_count"] == 2
+    # after the 5 ms stall at the deadline 3 ms it waits for 9 ms, the first deadline after 8 ms
+    assert asked == [1 * ms, 2 * ms, 3 * ms, 9 * ms, 10 * ms, 12 * ms]
 
 
-def test_a_late_control_counts_as_on_a_stall_only_when_a_stall_overlaps_the_period_before_it():
+def test_a_late_control_counts_as_on_a_stall_only_when_a_stall_overlaps_the_20_ms_before_it():
     machine = {0: {"stalls": [(1_000_000_000, 9_000_000)]}, 1: {"stalls": []}}     # 1.000–1.009 s
     plant = {"late_at_ns": [1_005_000_000, 1_025_000_000, 1_030_000_000, 2_000_000_000],
              "stalls_at": [(1_009_000_000, 1)]}
-    assert on_stalls(plant, machine) == {"late": 4, "late_on_stalls": 2, "plant_stalls": 1,
+    assert on_stalls(plant, machine) == {"late": 4, "late_kept": 4, "late_on_stalls": 2, "plant_stalls": 1,
                                          "plant_stalls_on_stalls": 1}
+    assert on_stalls({**plant, "late_controls": 1500}, machine)["late"] == 1500      # more than it timed
     assert on_stalls({}, machine) is None
+    assert on_stalls(plant, {0: {"error": "no result (exit 1)"}}) is None            # no probe: no claim
 
 
 def test_the_probe_refuses_bad_arguments_in_one_line_with_status_2(tmp_path):
@@ -38,16 +50,19 @@ def test_the_probe_writes_its_result_when_signalled(tmp_path):
     import time
 
     out = tmp_path / "p.json"
-    proc = subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.machine_probe", "--cpu", "0",
+    import os
+
+    cpu = min(os.sched_getaffinity(0))
+    proc = subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.machine_probe", "--cpu", str(cpu),
                              "--out", str(out)], stderr=subprocess.PIPE, text=True)
     ready = proc.stderr.readline()            # its handlers are installed before it says so
-    assert "machine_probe: CPU 0" in ready, ready
+    assert f"machine_probe: CPU {cpu}" in ready, ready
     time.sleep(0.2)                           # a few wake-ups (not a timing assertion)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     found = json.loads(out.read_text())
-    assert found["cpu"] == 0 and found["setup"][0] == "pinned to CPU 0"
+    assert found["cpu"] == cpu and found["setup"][0] == f"pinned to CPU {cpu}"
     assert set(found["lateness_us"]) >= {"p50", "p99", "max", "n"} and found["stall_count"] == len(found["stalls"])
 
 

@@ -87,7 +87,9 @@ def echo_main(executor_kind: str) -> int:
     priority = int(os.environ.get(ECHO_PRIORITY_ENV, "0") or 0)
     if priority:                  # the real-time nodes' treatment (bench graph's floor at SCHED_FIFO)
         from ..ros.realtime import configure_realtime
-        configure_realtime(priority=priority, lock_memory=True, gc_mode="freeze", switch_interval=1e-4)
+        report = configure_realtime(priority=priority, lock_memory=True, gc_mode="freeze", switch_interval=1e-4)
+        if not report.applied.get("sched_fifo"):
+            print(f"{ECHO_REFUSED}: " + report.lines[0], file=sys.stderr, flush=True)
     if executor_kind == "events":
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
@@ -111,23 +113,36 @@ def echo_main(executor_kind: str) -> int:
 ECHO_PRIORITY_ENV = "DEADZONE_ES_BENCH_ECHO_PRIORITY"
 #: The priority of the floor measured at SCHED_FIFO: the controller's in config/realtime.yaml.
 FLOOR_PRIORITY = 70
+#: What the echo process says on stderr when it did not get SCHED_FIFO.
+ECHO_REFUSED = "echo: SCHED_FIFO refused"
 
 
-def _set_fifo_all_threads(priority: int) -> bool:
-    """Every thread of this process at SCHED_FIFO ``priority`` (0: back to normal); False when refused."""
+def _fifo_all_threads(priority: int) -> dict | None:
+    """Every thread of this process at SCHED_FIFO ``priority``; returns what each had before (for
+    :func:`_restore_threads`), or None when refused (nothing is left changed)."""
     from ..ros.realtime import RealOs
 
     system = RealOs()
-    policy, param = ((os.SCHED_FIFO, os.sched_param(priority)) if priority else (os.SCHED_OTHER, os.sched_param(0)))
+    before = {}
     try:
         for tid in system.threads():
             try:
-                os.sched_setscheduler(tid, policy, param)
+                before[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                system.set_fifo(tid, priority)
             except ProcessLookupError:
                 continue
-    except (AttributeError, OSError):
-        return False
-    return True
+    except (AttributeError, OSError, NotImplementedError):
+        _restore_threads(before)
+        return None
+    return before
+
+
+def _restore_threads(before: dict) -> None:
+    for tid, (policy, param) in before.items():
+        try:
+            os.sched_setscheduler(tid, policy, param)
+        except OSError:
+            continue
 
 
 def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0, priority: int = 0) -> dict:
@@ -162,6 +177,7 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
     executor.add_node(node)
     rtts = []
     status = "ok"
+    policies = None
     try:
         deadline = time.monotonic() + 20
         while (pub.get_subscription_count() < 1 or not got) and time.monotonic() < deadline:
@@ -169,7 +185,8 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
             executor.spin_once(timeout_sec=0.1)
         if not got:
             status = "echo never answered"
-        if priority and status == "ok" and not _set_fifo_all_threads(priority):
+        policies = _fifo_all_threads(priority) if priority and status == "ok" else None
+        if priority and status == "ok" and policies is None:
             status = "SCHED_FIFO refused"
         stop_at = time.monotonic() + timeout_s
         for i in range(pings if status == "ok" else 0):
@@ -185,8 +202,8 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
                 break
             rtts.append(time.perf_counter() - t0)
     finally:
-        if priority:
-            _set_fifo_all_threads(0)
+        if policies:
+            _restore_threads(policies)
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
@@ -198,6 +215,12 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
             os.killpg(child.pid, signal.SIGKILL)
             child.wait()
             exit_note = "ignored SIGINT for 3 s (SIGKILL)"
+        try:
+            echo_said = child.stderr.read() if child.stderr else ""
+        except (OSError, ValueError):
+            echo_said = ""
+    if priority and ECHO_REFUSED in echo_said and status == "ok":
+        status = "echo: SCHED_FIFO refused (not a floor at that priority)"
     return {"executor": executor_kind, "priority": priority, "status": status, "round_trips": len(rtts),
             "rtt_median_us": None if not rtts else _pct(rtts, 50) * 1e6,
             "rtt_p99_us": None if not rtts else _pct(rtts, 99) * 1e6, "echo_process": exit_note}
@@ -379,19 +402,21 @@ def stop_machine_probes(probes: dict) -> dict:
 
 
 def on_stalls(plant: dict, machine: dict, before_ns: int = 20_000_000) -> dict | None:
-    """How many of the plant's late controls and stalls fell on a stall of the machine: a probe's
-    wake-up late by over its threshold, overlapping the ``before_ns`` before the event (a u is
-    late when it did not come within the period before the tick)."""
-    stalls = sorted((start, start + late) for m in machine.values() for start, late in m.get("stalls", []))
-    if "late_at_ns" not in plant or not machine:
+    """How many of the plant's late controls and stalls (the first ones it kept the times of) fell
+    on a stall of the machine: a probe's wake-up, on either CPU, late by over its threshold and
+    overlapping the ``before_ns`` (two periods) before the event. None without a probe's result."""
+    probed = [m for m in machine.values() if "stalls" in m]
+    if "late_at_ns" not in plant or not probed:
         return None
+    stalls = sorted((start, start + late) for m in probed for start, late in m["stalls"])
 
     def on_one(t_ns: int) -> bool:          # the stall overlaps [t − before_ns, t]
         return any(start <= t_ns and end >= t_ns - before_ns for start, end in stalls)
 
-    late = plant.get("late_at_ns") or []
+    late = plant["late_at_ns"]
     missed = [t for t, _ in plant.get("stalls_at") or []]
-    return {"late": len(late), "late_on_stalls": sum(map(on_one, late)),
+    return {"late": plant.get("late_controls", len(late)), "late_kept": len(late),
+            "late_on_stalls": sum(map(on_one, late)),
             "plant_stalls": len(missed), "plant_stalls_on_stalls": sum(map(on_one, missed))}
 
 
@@ -575,9 +600,10 @@ def _print_realtime(rt: dict) -> None:
               f"{m['stall_us']:g} us; steal {_fmt(m['steal_ms'], ' ms', 0)}")
     found = rt.get("on_stalls")
     if found:
-        print(f"on a machine stall: {found['late_on_stalls']} of {found['late']} late controls, "
+        kept = "" if found["late_kept"] == found["late"] else f" (the first {found['late_kept']} timed)"
+        print(f"on a machine stall: {found['late_on_stalls']} of {found['late']} late controls{kept}, "
               f"{found['plant_stalls_on_stalls']} of the plant's {found['plant_stalls']} stalls "
-              "(a probe's stall within the 20 ms before)")
+              "(a probe's stall, either CPU, within the 20 ms before)")
 
     def mib(kib):
         return _fmt(None if kib is None else kib / 1024, " MiB")

@@ -30,7 +30,7 @@ VARIANTS = {
     "processes": {"compose": False},
     "composed": {"compose": True},
     # composed, messages between the three nodes as Python objects (graph_container
-    # --use-intra-process-comms); DDS carries only what the recorder and the observer read
+    # --use-intra-process-comms --record: the recorder composed too)
     "intra-process": {"compose": True, "intra_process": True},
 }
 

@@ -60,25 +60,25 @@ def configure_probe(cpu: int) -> list[str]:
     return setup
 
 
-def probe(cpu: int, period_ns: int, stall_ns: int, stop, setup: list[str] | None = None) -> dict:
-    """Sleep to t0 + k·period until ``stop()``; the lateness distribution and the stalls."""
+def probe(cpu: int, period_ns: int, stall_ns: int, stop, setup: list[str] | None = None,
+          clock=time.monotonic_ns, sleep_until=None) -> dict:
+    """Sleep to t0 + k·period until ``stop()``; the lateness distribution and the stalls
+    (``clock``, ``sleep_until``: CLOCK_MONOTONIC and the plant's absolute sleeper unless given)."""
     from ..core.summary import Histogram
     from ..ros.realtime import absolute_sleeper
 
-    sleep_until = absolute_sleeper()
+    sleep_until = sleep_until or absolute_sleeper()
     lateness = Histogram(width=1.0, bins=100_000)
     stalls: list[tuple[int, int]] = []
     stall_count = 0
-    worst = 0
     steal_start = steal_ms(cpu)
-    start = time.monotonic_ns()
+    start = clock()
     deadline = start + period_ns
     while not stop():
         sleep_until(deadline)
-        now = time.monotonic_ns()
+        now = clock()
         late = now - deadline
         lateness.add(late / 1e3)
-        worst = max(worst, late)
         if late > stall_ns:
             stall_count += 1
             if len(stalls) < MAX_STALLS:
@@ -87,8 +87,8 @@ def probe(cpu: int, period_ns: int, stall_ns: int, stop, setup: list[str] | None
         deadline += period_ns * max(1, (now - deadline) // period_ns + 1)
     steal_end = steal_ms(cpu)
     return {"cpu": cpu, "setup": setup or [], "period_us": period_ns / 1e3, "stall_us": stall_ns / 1e3,
-            "seconds": (time.monotonic_ns() - start) / 1e9,
-            "lateness_us": {**lateness.percentiles((50, 90, 99, 99.9, 99.99)), "max": worst / 1e3, "n": len(lateness)},
+            "seconds": (clock() - start) / 1e9,
+            "lateness_us": lateness.distribution((50, 90, 99, 99.9, 99.99)),
             "stall_count": stall_count, "stalls": stalls, "histogram": lateness.sparse(),
             "steal_ms": None if steal_start is None or steal_end is None else steal_end - steal_start}
 

@@ -54,7 +54,7 @@ def categorize(frames: list[str]) -> str:
         return "no frame"
     if "BagWriter" in text or "/mcap/" in text:       # a composed recorder writes inside a publish
         return "bag writing"
-    if "rclpy/publisher.py" in text:
+    if "Publisher.publish (" in text and "rclpy/publisher.py" in text:    # inside rclpy's publish()
         return "publish"
     if "deadzone_es_ros/core/" in text:
         return "core step"

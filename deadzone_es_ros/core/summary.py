@@ -85,12 +85,21 @@ class Histogram:
     def __init__(self, width: float, bins: int):
         self.width = width
         self.counts = np.zeros(bins, dtype=np.int64)
+        self.n = 0
+        self.maximum = 0.0               # exact, not binned
 
     def add(self, value: float) -> None:
         self.counts[min(int(value / self.width), self.counts.size - 1) if value > 0 else 0] += 1
+        self.n += 1
+        if value > self.maximum:
+            self.maximum = value
 
     def __len__(self) -> int:
-        return int(self.counts.sum())
+        return self.n
+
+    def distribution(self, qs=(50, 90, 99, 99.9)) -> dict:
+        """A report's form: ``{"p50": …, …, "max": …, "n": …}`` (max None when empty)."""
+        return {**self.percentiles(qs), "max": self.maximum if self.n else None, "n": self.n}
 
     def sparse(self) -> dict:
         """``{"width_us": width, "bins": {index: count}}`` of the non-empty bins (a report's form)."""

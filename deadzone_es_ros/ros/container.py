@@ -13,8 +13,8 @@ three, and one node cannot be restarted alone — a robot deployment runs them s
 
 ``--use-intra-process-comms`` (before ``--ros-args``; lockstep only) passes messages between the
 three nodes as Python objects instead (:mod:`.intra_process`, as rclcpp's intra-process
-manager does): no serialisation and no executor wake-up per hop; DDS carries only what the
-recorder and other outside subscribers read. ``--record BAG`` composes the recorder too
+manager does): no deserialisation and no executor wake-up per hop; each publication still goes
+to DDS for outside subscribers. ``--record BAG`` composes the recorder too
 (``--record-metadata FILE``: its run record, a JSON object); with intra-process comms it writes
 each message as it is published, without a DDS delivery.
 """
@@ -38,13 +38,31 @@ NAME = "graph_container"
 COMPOSED = (PlantNode, ControllerNode, ExtremumSeekerNode)
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    def error(self, message):            # argparse's usage + error: one line instead
+        _refuse(message)
+
+
+def _refuse(problem: str) -> None:
+    print(f"{NAME}: error: {problem} (options: {FLAG}, --record BAG, --record-metadata FILE; "
+          "ROS arguments go after --ros-args)", file=sys.stderr, flush=True)
+    sys.exit(2)
+
+
 def parse_options(argv: list[str]) -> argparse.Namespace:
-    """The container's own options (before ``--ros-args``); a bad one: one line, exit 2."""
-    parser = argparse.ArgumentParser(prog=NAME, add_help=False)
+    """The container's own options (``argv`` without the program; before ``--ros-args``); a bad
+    one, or bad ROS arguments: one line, exit 2."""
+    from rclpy._rclpy_pybind11 import RCLError
+
+    try:
+        argv = remove_ros_args(argv)
+    except RCLError as exc:              # e.g. --params-file with no file: rcl says why
+        _refuse(f"bad ROS arguments: {' '.join(str(exc).split())}")
+    parser = _OneLineParser(prog=NAME, add_help=False)
     parser.add_argument(FLAG, dest="intra_process", action="store_true")
     parser.add_argument("--record", metavar="BAG")
     parser.add_argument("--record-metadata", metavar="FILE")
-    options, unknown = parser.parse_known_args(argv)
+    options, unknown = parser.parse_known_args(argv[1:])
     problem = (f"unknown argument(s) {' '.join(unknown)}" if unknown else
                "--record-metadata needs --record" if options.record_metadata and not options.record else "")
     if not problem and options.record_metadata:
@@ -59,14 +77,12 @@ def parse_options(argv: list[str]) -> argparse.Namespace:
     else:
         options.metadata = None
     if problem:
-        print(f"{NAME}: error: {problem} (options: {FLAG}, --record BAG, --record-metadata FILE; "
-              "ROS arguments go after --ros-args)", file=sys.stderr, flush=True)
-        sys.exit(2)
+        _refuse(problem)
     return options
 
 
 def main(args=None) -> None:
-    options = parse_options(remove_ros_args(sys.argv if args is None else args)[1:])
+    options = parse_options(list(sys.argv if args is None else args))
     bus = IntraProcessBus(tuple(node.NODE_NAME for node in COMPOSED)) if options.intra_process else None
     made = {}
 

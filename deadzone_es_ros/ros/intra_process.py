@@ -2,9 +2,12 @@
 intra-process manager does it (``graph_container --use-intra-process-comms``).
 
 A message a composed node publishes reaches the composed nodes that subscribe to it as the
-Python object itself: no serialisation, no DDS, no wait-set wake-up per hop. It goes to DDS only
-when a subscriber outside the in-process ones is matched (the recorder, an observer,
-``ros2 topic echo``), as rclcpp publishes inter-process only when such a subscriber exists.
+Python object itself: no deserialisation, no wait-set wake-up and no callback dispatch through
+DDS per hop. It is also written to DDS, every time, so that a subscriber outside (the
+orchestrator's observer, ``ros2 topic echo``, a recorder process) sees the same publications
+and the same sequence numbers as from the process graph: an observer that joined late counts
+the steps it missed by them. (rclcpp skips that write while no outside subscriber is matched;
+here the sequence numbers are part of the graph's interface.)
 
 * **Deliveries are queued and run by the executor** (one guard condition), never inside
   ``publish()``: a lockstep step is a loop (θ → seeker → δ → controller → u → plant → θ …), and
@@ -13,9 +16,10 @@ when a subscriber outside the in-process ones is matched (the recorder, an obser
   get their turn.
 * **The ROS graph still shows every subscriber.** Each in-process subscriber also has a DDS
   subscription (best effort, depth 1), so ``ros2 topic info``, the publishers' matching and
-  the lockstep peer check see it as before. That reader is never read: what reaches a composed
-  node on an in-process topic comes from its in-process publisher only, so a stray publisher
-  outside the container cannot reach it (in lockstep its messages would be refused anyway).
+  the lockstep peer check see it as before. That reader is never read (DDS's delivery to it
+  costs the publisher a few microseconds): what reaches a composed node on an in-process topic
+  comes from its in-process publisher only, so a stray publisher outside the container cannot
+  reach it (in lockstep its messages would be refused anyway).
 * **Messages are shared, not copied**: a publisher hands over a message it does not touch
   again (every node here builds a new one per publication), and subscribers only read theirs.
 * **Lockstep only.** In real time the plant publishes from its own loop thread at its deadlines;
@@ -48,8 +52,8 @@ FLAG = INTRA_PROCESS_FLAG
 
 class IntraProcessPublisher:
     """A composed node's publisher: in-process subscribers get the message object (queued on the
-    bus), a composed recorder writes it at once, DDS gets it when anyone else is matched. Answers
-    what the nodes ask of an rclpy publisher (``topic_name``, ``get_subscription_count``,
+    bus), a composed recorder writes it at once, and DDS gets it too (see the module docstring).
+    Answers what the nodes ask of an rclpy publisher (``topic_name``, ``get_subscription_count``,
     ``wait_for_all_acked``)."""
 
     def __init__(self, bus: "IntraProcessBus", dds_publisher):
@@ -57,8 +61,6 @@ class IntraProcessPublisher:
         self._dds = dds_publisher
         self.topic_name = dds_publisher.topic_name
         self.sequence = 0
-        #: publications that went to DDS too (someone outside the in-process subscribers matched)
-        self.inter_process = 0
 
     def publish(self, msg) -> None:
         self.sequence += 1
@@ -73,10 +75,7 @@ class IntraProcessPublisher:
                 tap(msg, info)
             if local:
                 bus.enqueue(local, msg, info)
-        # every in-process subscriber has a DDS reader too (graph visibility): beyond those, others
-        if self._dds.get_subscription_count() > len(local) + len(taps):
-            self._dds.publish(msg)
-            self.inter_process += 1
+        self._dds.publish(msg)       # DDS's sequence number stays this one's (see the module docstring)
 
     def get_subscription_count(self) -> int:
         return self._dds.get_subscription_count()

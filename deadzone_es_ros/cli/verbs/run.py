@@ -334,7 +334,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     print(json.dumps(summary, indent=2, sort_keys=True))
     if failed:
         for name in failed:
-            print(f"deadzone-es run: {name} exited {failed[name]}; log: {os.path.join(graph.log_dir, name + '.log')}",
+            print(f"deadzone-es run: {name} exited {failed[name]}; log: {graph.log_path(name)}",
                   file=sys.stderr)
         return 1
     return 1 if stopped or interrupts.noted else 0

@@ -55,7 +55,6 @@ class ControllerNode(Node):
         self.u_last = np.zeros(1)        # the u command fed to the filter's update
         # real time: measurement received (its reader's stamp) → u published, 1 µs bins to 100 ms
         self.answer_us = Histogram(width=1.0, bins=100_000)
-        self._answer_max_us = 0.0
         self.collector: AnswerCollector | None = None     # real time, realtime.gc freeze: GC after answers
         if self.mode == "realtime":
             # before the plant can see u's publisher: locking this process's memory (mlockall)
@@ -99,9 +98,7 @@ class ControllerNode(Node):
         return {"mode": self.mode, "published_u": self.k, "rejected_measurement": self.guard_meas.rejected,
                 "rejected_delta": self.guard_delta.rejected, "refused_measurement": self.gate_meas.refused,
                 "refused_delta": self.gate_delta.refused, "published": {_U.name: self.k, _EXCITATION.name: self.k},
-                "answer_us": {**self.answer_us.percentiles((50, 90, 99, 99.9)),
-                              "max": self._answer_max_us if len(self.answer_us) else None,
-                              "n": len(self.answer_us)},
+                "answer_us": self.answer_us.distribution(),
                 "gc_collections": None if self.collector is None else self.collector.collections,
                 "gc_longest_us": None if self.collector is None else self.collector.point.longest_us}
 
@@ -155,7 +152,6 @@ class ControllerNode(Node):
             if received:         # the controller's share of the control latency (system clock)
                 answer = (time.time_ns() - received) / 1e3
                 self.answer_us.add(answer)
-                self._answer_max_us = max(self._answer_max_us, answer)
             if self.collector is not None:
                 self.collector.answered()     # u is out; the next measurement is a period away
 

@@ -59,8 +59,8 @@ class ExtremumSeekerNode(Node):
         # real time: |Δt − Ts| between the θ samples as this node's reader received them (its
         # reception stamps): the period jitter where θ is used, 1 µs bins to 100 ms
         self.theta_jitter_us = Histogram(width=1.0, bins=100_000)
-        self._theta_jitter_max_us = 0.0
         self._theta_received_ns: int | None = None
+        self._theta_sequence: int | None = None
         self._period_ns = int(round(config.sample_time * 1e9))
         self.answered = 0              # θ samples answered (each: one message on every output)
         self.collector = None          # real time, realtime.gc freeze: GC after answers
@@ -126,7 +126,7 @@ class ExtremumSeekerNode(Node):
         if not self.ready and self.mode == "lockstep":    # real time: answer whatever arrives
             return
         if self.mode == "realtime":
-            self._theta_received(info.get("received_timestamp") if info else None)
+            self._theta_received(info)
         self._last_theta_s = time.monotonic()
         if self.guard_theta.accept(msg.data):
             refilling = self.seeker.refill > 0
@@ -146,14 +146,17 @@ class ExtremumSeekerNode(Node):
         if self.collector is not None:
             self.collector.answered()
 
-    def _theta_received(self, received_ns: int | None) -> None:
+    def _theta_received(self, info) -> None:
+        """Real time: one θ's reception stamp; the interval from the previous one counts when no
+        publication lies between them (a plant that skipped periods is no jitter, as at its side)."""
+        received_ns = info.get("received_timestamp") if info else None
+        sequence = info.get("publication_sequence_number") if info else None
         if not received_ns:
             return
         previous, self._theta_received_ns = self._theta_received_ns, received_ns
-        if previous is not None:
-            jitter = abs(received_ns - previous - self._period_ns) / 1e3
-            self.theta_jitter_us.add(jitter)
-            self._theta_jitter_max_us = max(self._theta_jitter_max_us, jitter)
+        previous_seq, self._theta_sequence = self._theta_sequence, sequence
+        if previous is not None and (not sequence or sequence == (previous_seq or 0) + 1):
+            self.theta_jitter_us.add(abs(received_ns - previous - self._period_ns) / 1e3)
 
     def report(self) -> dict:
         """What the seeker published per topic (δ(0) once more on /delta) and refused; real time:
@@ -164,9 +167,7 @@ class ExtremumSeekerNode(Node):
         return {"mode": self.mode, "published": published, "rejected_theta": self.guard_theta.rejected,
                 "refused_theta": self.gate_theta.refused,
                 "delta_hat": float(self.seeker.delta_hat[0]),
-                "theta_receive_jitter_us": {**jitter.percentiles((50, 90, 99, 99.9)),
-                                            "max": self._theta_jitter_max_us if len(jitter) else None,
-                                            "n": len(jitter)},
+                "theta_receive_jitter_us": jitter.distribution(),
                 "theta_receive_jitter_bins": jitter.sparse()}
 
     def on_enable(self, request, response):

@@ -88,7 +88,6 @@ class PlantNode(Node):
         self._exit_guard = self.create_guard_condition(self._raise_loop_exit) if self.mode == "realtime" else None
         self.lateness_us = Histogram(width=1.0, bins=100_000)     # tick vs its deadline t0 + k Ts, 1 µs bins
         self.send_jitter_us = Histogram(width=1.0, bins=100_000)  # |Δt − Ts| of the /measurement publications
-        self._maxima = {"lateness": 0.0, "send_jitter": 0.0, "latency": 0.0}
         self._gc_point: GcSafePoint | None = None
         self.realtime_setup: dict | None = None
         self.names = list(self.plant.model.output_names) + ["u_applied"]
@@ -147,17 +146,9 @@ class PlantNode(Node):
         """Real time: distributions (p50 … p99.9, max, and the histogram's non-empty bins) of the
         control latency, of each tick's lateness against t_0 + k Ts and of the send period jitter
         |Δt − Ts| of /measurement; what configure_realtime did; collections at the safe point."""
-        qs = (50, 90, 99, 99.9)
-
-        def dist(hist, key):
-            out = hist.percentiles(qs)
-            out["max"] = self._maxima[key] if len(hist) else None
-            out["n"] = len(hist)
-            return out
-
-        return {"control_latency_us": dist(self.latencies_us, "latency"),
-                "tick_lateness_us": dist(self.lateness_us, "lateness"),
-                "send_period_jitter_us": dist(self.send_jitter_us, "send_jitter"),
+        return {"control_latency_us": self.latencies_us.distribution(),
+                "tick_lateness_us": self.lateness_us.distribution(),
+                "send_period_jitter_us": self.send_jitter_us.distribution(),
                 "histograms": {"control_latency_us": self.latencies_us.sparse(),
                                "tick_lateness_us": self.lateness_us.sparse(),
                                "send_period_jitter_us": self.send_jitter_us.sparse()},
@@ -221,8 +212,6 @@ class PlantNode(Node):
                     if published is not None and arrived_ns >= published and not self.u_fresh and self.running:
                         latency = (arrived_ns - published) / 1e3
                         self.latencies_us.add(latency)
-                        if latency > self._maxima["latency"]:
-                            self._maxima["latency"] = latency
                         self.u_fresh = True
                     elif published is None:
                         self.u_fresh = True
@@ -376,11 +365,9 @@ class PlantNode(Node):
     def _record(self, tick, sent_ns: int, previous_ns: int | None) -> None:
         late = tick.late_ns / 1e3
         self.lateness_us.add(late)
-        self._maxima["lateness"] = max(self._maxima["lateness"], late)
         if previous_ns is not None and not tick.missed:
             jitter = abs(sent_ns - previous_ns - self.step_ns) / 1e3
             self.send_jitter_us.add(jitter)
-            self._maxima["send_jitter"] = max(self._maxima["send_jitter"], jitter)
 
     def watchdog(self, now: float) -> float:
         """The u to apply now: the latest valid one, or 0 (motor off) after ``command_timeout``."""

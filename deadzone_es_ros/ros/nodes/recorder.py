@@ -196,6 +196,12 @@ class Recorder(Node):
         if unknown:
             raise BagError(f"parameter 'topics': {', '.join(unknown)} not graph topics "
                            f"({', '.join(RECORDABLE_TOPICS)})")
+        if self.composed and not sim_time:
+            raise BagError("a recorder composed with the graph's nodes needs mode lockstep: in real time it "
+                           "runs as a process of its own, below the loop's priority")
+        if self.composed and "/clock" not in topics:
+            raise BagError("parameter 'topics': a recorder composed with the graph's nodes stamps messages "
+                           "with the /clock it records: keep /clock")
         try:
             classes = {topic: message_class(BY_NAME[topic].type) for topic in topics}
         except UnknownMessageType as exc:
@@ -255,14 +261,19 @@ class Recorder(Node):
     def _say_failure(self) -> None:
         """Composed: a failed write ends the recording, not the graph's nodes (one line)."""
         print(f"recorder: error: {self.failure}", file=sys.stderr, flush=True)
+        self._report_progress()
 
     # -- composed in graph_container: the life cycle of lifecycle.run_nodes --------------------
     def start(self, executor) -> None:
         """Nothing to wait for: the graph's publishers wait for this node's subscriptions."""
 
     def finish(self) -> None:
-        """Close the bag (the container is stopping)."""
-        self.close()
+        """Close the bag (the container is stopping); a failure is one line and the report's."""
+        try:
+            self.close()
+        except BagError as exc:
+            self.failure = self.failure or f"closing bag '{self.bag.path}' failed: {exc}"
+            self._say_failure()
 
     def report(self) -> dict:
         return {"received": self.received, "failure": self.failure}
@@ -303,8 +314,11 @@ class Recorder(Node):
             return
         path = os.path.join(directory, RECORDER_PROGRESS_FILE)
         try:
+            progress = {topic: s.count for topic, s in self.stats.items()}
+            if self.failure is not None:
+                progress["failure"] = self.failure      # an orchestrator stops waiting for the rest
             with open(path + ".tmp", "w", encoding="utf-8") as handle:
-                json.dump({topic: s.count for topic, s in self.stats.items()}, handle)
+                json.dump(progress, handle)
             os.replace(path + ".tmp", path)
         except OSError:
             pass                        # progress is a courtesy; the bag is what matters

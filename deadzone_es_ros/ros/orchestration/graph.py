@@ -281,6 +281,8 @@ class Graph:
                     progress = json.load(fh)
             except (OSError, ValueError):
                 progress = {}
+            if progress.get("failure"):                # its writing failed: nothing more is coming
+                return False
             if progress and all(progress.get(topic, 0) >= count for topic, count in target.items() if topic in progress):
                 return True
             if progress != last:
@@ -356,11 +358,15 @@ class Graph:
                 return self.processes.get(process)
         return self.processes.get(node)
 
-    def log_text(self, name: str) -> str:
+    def log_path(self, name: str) -> str:
+        """The log file of process or node ``name`` (a composed one's is the container's)."""
         if self.compose and (name in self.nodes or (name == "recorder" and self.compose_recorder)):
             name = CONTAINER
+        return os.path.join(self.log_dir, f"{name}.log")
+
+    def log_text(self, name: str) -> str:
         try:
-            with open(os.path.join(self.log_dir, f"{name}.log"), encoding="utf-8", errors="replace") as fh:
+            with open(self.log_path(name), encoding="utf-8", errors="replace") as fh:
                 return fh.read()
         except OSError:
             return ""
