@@ -47,6 +47,8 @@ class ControllerNode(Node):
         self.outputs = self.controller.design.C.shape[0]
         self.ready = False
         self.k = 0                       # index of the next u to publish
+        # publications made, per topic, counted as each publish() returns (see the plant)
+        self.published = {_U.name: 0, _EXCITATION.name: 0}
         self.measured = 0                # measurements processed (lockstep: must be == k before u(k))
         self.deltas: deque[np.ndarray] = deque()   # lockstep: δ(k), δ(k+1), … not used yet
         # last valid δ; real time starts without compensation (δ = 0) until the seeker speaks, so the
@@ -97,7 +99,7 @@ class ControllerNode(Node):
         ``controller.measurement_limit``) samples, and messages of a second publisher."""
         return {"mode": self.mode, "published_u": self.k, "rejected_measurement": self.guard_meas.rejected,
                 "rejected_delta": self.guard_delta.rejected, "refused_measurement": self.gate_meas.refused,
-                "refused_delta": self.gate_delta.refused, "published": {_U.name: self.k, _EXCITATION.name: self.k},
+                "refused_delta": self.gate_delta.refused, "published": dict(self.published),
                 "answer_us": self.answer_us.distribution(),
                 "gc_collections": None if self.collector is None else self.collector.collections,
                 "gc_longest_us": None if self.collector is None else self.collector.point.longest_us}
@@ -106,8 +108,11 @@ class ControllerNode(Node):
         u = self.controller.command(delta)
         self.u_last = u
         self.k += 1
+        published = self.published
         self.pub_u.publish(Float64(data=float(u[0])))          # first: the plant waits for it
+        published[_U.name] += 1
         self.pub_excitation.publish(Float64(data=float(self.controller.last_excitation)))
+        published[_EXCITATION.name] += 1
 
     def try_publish(self):
         """u(k) once δ(k) is here and measurement(k−1) is processed (real time: only u(0),

@@ -46,7 +46,6 @@ class ExtremumSeekerNode(Node):
             intra_process.join(self, self.mode)
         self.seeker = build_seeker(config)
         self.ready = False
-        self.started = False           # δ(0) published
         self.state_file = config.parameters["extremum_seeker.state_file"]
         self._state_error = False
         if self.state_file:
@@ -62,7 +61,8 @@ class ExtremumSeekerNode(Node):
         self._theta_received_ns: int | None = None
         self._theta_sequence: int | None = None
         self._period_ns = int(round(config.sample_time * 1e9))
-        self.answered = 0              # θ samples answered (each: one message on every output)
+        # publications made, per topic, counted as each publish() returns (see the plant)
+        self.published = {topic.name: 0 for topic in _OUTPUTS}
         self.collector = None          # real time, realtime.gc freeze: GC after answers
         if self.mode == "realtime":    # before any publisher is seen (see the controller)
             self.collector = start_answer_collector(self)
@@ -86,8 +86,8 @@ class ExtremumSeekerNode(Node):
         wait_until_matched(self, executor, [(self.outputs[topic.series], readers(topic, observers=params["observers"]))
                                             for topic in _OUTPUTS], params["match_timeout"], peers=peers)
         self.ready = True
-        self.started = True
         self.outputs["delta"].publish(Float64(data=float(self.seeker.delta[0])))     # δ(0)
+        self.published[BY_NAME["/delta"].name] += 1
         if self.state_file:
             self.save_state()
             self.create_timer(1.0, self.save_state, clock=RclClock(clock_type=ClockType.STEADY_TIME))
@@ -140,9 +140,10 @@ class ExtremumSeekerNode(Node):
             values = {"delta": float(self.seeker.skip()[0]),          # hold δ̂, keep the dither phase
                       "delta_hat": float(self.seeker.delta_hat[0]),
                       "cost": self.last_cost, "gradient": self.last_gradient}    # held J, ξ
-        for series, pub in self.outputs.items():
-            pub.publish(Float64(data=values[series]))
-        self.answered += 1
+        outputs, published = self.outputs, self.published
+        for topic in _OUTPUTS:
+            outputs[topic.series].publish(Float64(data=values[topic.series]))
+            published[topic.name] += 1
         if self.collector is not None:
             self.collector.answered()
 
@@ -161,10 +162,8 @@ class ExtremumSeekerNode(Node):
     def report(self) -> dict:
         """What the seeker published per topic (δ(0) once more on /delta) and refused; real time:
         the /theta period jitter as its reader received the samples."""
-        published = {topic.name: self.answered + (topic.series == "delta" and self.started)
-                     for topic in _OUTPUTS}
         jitter = self.theta_jitter_us
-        return {"mode": self.mode, "published": published, "rejected_theta": self.guard_theta.rejected,
+        return {"mode": self.mode, "published": dict(self.published), "rejected_theta": self.guard_theta.rejected,
                 "refused_theta": self.gate_theta.refused,
                 "delta_hat": float(self.seeker.delta_hat[0]),
                 "theta_receive_jitter_us": jitter.distribution(),

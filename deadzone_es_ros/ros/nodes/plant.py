@@ -63,6 +63,9 @@ class PlantNode(Node):
         self.observers = config.parameters["observers"]
         self.match_timeout = config.parameters["match_timeout"]
         self.k = 0
+        # publications made, per topic, counted as each publish() returns: a stop that shuts the
+        # context down between a step's two publications leaves k ahead of what went out
+        self.published = {_MEASUREMENT.name: 0, _THETA.name: 0}
         self.running = False
         self.u_last = 0.0          # last valid u (applied when a u is rejected / missing)
         self.u_fresh = False       # a new u arrived since the last real-time tick
@@ -137,7 +140,7 @@ class PlantNode(Node):
                 "rejected_u": self.u_guard.rejected, "refused_u": self.u_gate.refused,
                 "missed_steps": self.missed_steps, "watchdog_trips": self.watchdog_trips,
                 "control_latency_us": self.latencies_us.percentiles(),
-                "published": {_MEASUREMENT.name: self.k, _THETA.name: self.k}}    # one of each per step
+                "published": dict(self.published)}
         if self.mode == "realtime":
             report.update(self.realtime_report())
         return report
@@ -343,8 +346,11 @@ class PlantNode(Node):
         sent_ns = time.monotonic_ns()
         with self._u_lock:
             previous, self._last_publish_ns = self._last_publish_ns, sent_ns
+        published = self.published
         self.pub_measurement.publish(meas)      # the controller answers it: first
+        published[_MEASUREMENT.name] += 1
         self.pub_theta.publish(self._theta_msg)
+        published[_THETA.name] += 1
         if self._next_y is not None:
             plant.step(u_arr)                   # advance x(k+1) (the outputs it returns were published)
         self._record(tick, sent_ns, previous)
@@ -409,8 +415,11 @@ class PlantNode(Node):
         th = float(theta[0])
         # The critical path first: θ → seeker → δ → controller is two hops, the measurement the
         # controller also needs is one.
+        published = self.published
         self.pub_theta.publish(Float64(data=th))
+        published[_THETA.name] += 1
         self.pub_measurement.publish(meas)
+        published[_MEASUREMENT.name] += 1
         self.check_tilt(th, k)
         if self.k < self.steps:
             self.publish_clock(self.k)
