@@ -333,6 +333,8 @@ class Graph:
         deadline = time.monotonic() + self.match_timeout
         edges = self.expected_edges()
         while True:
+            if self.exited() and self._stepped():
+                return            # it ran and has ended already (a tilt at step 0): run() says so
             self.raise_if_failed()
             missing = self.observer.missing_matches(edges)
             if not missing:
@@ -341,6 +343,15 @@ class Graph:
                 raise GraphError(f"graph not matched within {self.match_timeout:g} s (domain {self.domain_id}); "
                                  f"missing: {', '.join(missing)}\n{self.log_tails()}")
             time.sleep(0.05)
+
+    def _stepped(self) -> bool:
+        """Whether the plant has published θ (its samples still queued counted): it steps only
+        once its readers, the other nodes among them, are matched, so a graph that stepped had
+        matched even if this process's view of the graph had not caught up when a node ended."""
+        if "/theta" not in self.observer.counts:
+            return False
+        self.observer.drain(timeout_s=1.0)
+        return self.observer.published("/theta") > 0
 
     def exited(self) -> dict[str, int]:
         return {name: proc.poll() for name, proc in self.processes.items() if proc.poll() is not None}
