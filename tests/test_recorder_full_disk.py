@@ -46,3 +46,51 @@ def test_a_full_disk_stops_the_recorder_at_once_and_the_graph_goes_on(small_disk
     assert len(notices) == 1 and notices[0].startswith("recorder exited 1, the graph goes on"), notices
     reader = BagReader(bag)
     assert sum(info.count for info in reader.topics().values()) > 0 and reader.truncation is not None
+
+
+CLOSE_ON_A_FULL_DISK = r"""
+import json, os, resource, sys
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+from deadzone_es_ros.ros.intra_process import IntraProcessBus
+from deadzone_es_ros.ros.nodes.plant import PlantNode
+from deadzone_es_ros.ros.nodes.recorder import Recorder
+
+params, bag = sys.argv[1], sys.argv[2]
+rclpy.init(args=["--ros-args", "--params-file", params], domain_id=int(os.environ["ROS_DOMAIN_ID"]),
+           signal_handler_options=SignalHandlerOptions.NO)
+bus = IntraProcessBus(("plant", "controller", "extremum_seeker"))
+plant = PlantNode(intra_process=bus)
+recorder = Recorder(intra_process=bus, bag_path=bag, sim_time=True)
+plant.running = True
+plant.publish_clock(0)
+for _ in range(20):
+    plant.step(0.0)
+recorder.bag.flush()
+size = os.path.getsize(os.path.join(bag, recorder.bag.file_name))
+resource.setrlimit(resource.RLIMIT_FSIZE, (size, resource.RLIM_INFINITY))   # the disk is full from here
+recorder.finish()                      # the container's stop: must not raise
+print(json.dumps(recorder.report()))
+"""
+
+
+def test_a_composed_recorder_whose_bag_cannot_be_closed_reports_the_failure(tmp_path):
+    """The disk fills after the last flush: closing the bag fails (the container's stop). The
+    recorder says so in one line and its report carries the failure (the graph's exit code 1 for
+    it), the flushed part stays readable. A file-size limit stands in for the full disk, in a
+    process of its own (CPython ignores SIGXFSZ: the write fails with EFBIG, as ENOSPC would)."""
+    import json
+    import sys
+
+    from deadzone_es_ros.io.bag import BagReader
+
+    bag = tmp_path / "bag"
+    done = subprocess.run([sys.executable, "-c", CLOSE_ON_A_FULL_DISK, str(PHYSICAL), str(bag)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    failure = json.loads(done.stdout.splitlines()[-1])["failure"]
+    assert failure and failure.startswith(f"closing bag '{bag}' failed"), failure
+    assert done.stderr.count("recorder: error: closing bag") == 1, done.stderr
+    reader = BagReader(bag)
+    assert reader.topics()["/theta"].count == 20 and reader.truncation is not None

@@ -141,8 +141,11 @@ class BagWriter:
         """An MCAP metadata record; non-string values are stored as JSON."""
         data = {str(k): v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in values.items()}
         with self._lock:
-            self._writer.add_metadata(name, data)
-            self._stream.flush()
+            try:
+                self._writer.add_metadata(name, data)
+                self._stream.flush()
+            except OSError as exc:
+                raise BagError(f"writing to bag '{self.path}' failed: {exc.strerror or exc}") from None
 
     def set_run_metadata(self, values: Mapping[str, Any]) -> None:
         """The ``deadzone_es_ros.run`` record (configuration, model, mode, seed, versions)."""
@@ -174,20 +177,33 @@ class BagWriter:
         }
 
     def close(self) -> dict:
-        """Finish the MCAP file (summary, indexes) and write ``metadata.yaml``; returns the metadata."""
+        """Finish the MCAP file (summary, indexes) and write ``metadata.yaml``; returns the metadata.
+        A disk that fails meanwhile (full, gone) raises :class:`BagError`; the file is closed as it
+        is then, and its flushed chunks stay readable."""
         with self._lock:
             if self.closed:
                 return self.bag_metadata()
             info = self.bag_metadata()
             serialized = dump_yaml(info)
-            self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": serialized,
-                                                              "ROS_DISTRO": ROS_DISTRO})
-            self._writer.finish()
-            self._stream.close()
+            try:
+                self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": serialized,
+                                                                  "ROS_DISTRO": ROS_DISTRO})
+                self._writer.finish()
+                self._stream.close()
+            except OSError as exc:
+                self.closed = True
+                try:
+                    self._stream.close()
+                except OSError:
+                    pass
+                raise BagError(f"closing bag '{self.path}' failed: {exc.strerror or exc}") from None
             self.closed = True
         tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(dump_yaml({"rosbag2_bagfile_information": info}), encoding="utf-8")
-        tmp.replace(self.path / "metadata.yaml")
+        try:
+            tmp.write_text(dump_yaml({"rosbag2_bagfile_information": info}), encoding="utf-8")
+            tmp.replace(self.path / "metadata.yaml")
+        except OSError as exc:
+            raise BagError(f"writing '{self.path / 'metadata.yaml'}' failed: {exc.strerror or exc}") from None
         return info
 
     def abandon(self) -> None:

@@ -361,13 +361,17 @@ class Recorder(Node):
         report = {topic: {"count": s.count, "max_gap_ms": round(s.max_gap_ns / 1e6, 3),
                           "sequence_gaps": s.sequence_gaps, "first_wall_ns": s.first_wall_ns,
                           "last_wall_ns": s.last_wall_ns} for topic, s in self.stats.items()}
-        self.bag.add_metadata(RECORDING_METADATA_NAME, {
-            "topics": report,
-            "first_message_wall_ns": min(firsts) if firsts else None,
-            "last_message_wall_ns": max(lasts) if lasts else None,
-            "use_sim_time": self.use_sim_time,
-        })
-        info = self.bag.close()
+        try:
+            self.bag.add_metadata(RECORDING_METADATA_NAME, {
+                "topics": report,
+                "first_message_wall_ns": min(firsts) if firsts else None,
+                "last_message_wall_ns": max(lasts) if lasts else None,
+                "use_sim_time": self.use_sim_time,
+            })
+        except BagError:
+            self.bag.abandon()               # the disk failed: the flushed part stays readable
+            raise
+        info = self.bag.close()              # BagError when the disk fails now
         span = (max(lasts) - min(firsts)) / 1e9 if firsts else 0.0
         lines = [f"closed bag '{self.bag.path}': {info['message_count']} messages, {span:.2f} s wall time"
                  + (f", {info['message_count'] / span:.0f} msg/s" if span > 0 else "")]
