@@ -30,8 +30,8 @@ class FailingPublisher:
 
 @pytest.fixture
 def node_of():
-    """``node_of(NodeClass)``: the node on this process's default context (config/physical.yaml),
-    lockstep, destroyed at teardown."""
+    """``node_of(NodeClass, **kwargs)``: the node on this process's default context
+    (config/physical.yaml), lockstep, destroyed at teardown."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -39,8 +39,8 @@ def node_of():
                signal_handler_options=SignalHandlerOptions.NO)
     made = []
 
-    def make(node_class):
-        made.append(node_class())
+    def make(node_class, **kwargs):
+        made.append(node_class(**kwargs))
         return made[-1]
 
     yield make
@@ -90,3 +90,26 @@ def test_the_seeker_counts_each_output_up_to_the_one_that_failed(node_of):
         seeker.on_theta(Float64(data=0.01), {})
     assert seeker.report()["published"] == {
         name: 2 if i < 2 else 1 for i, name in enumerate(outputs)}
+
+
+def test_a_composed_recorder_keeps_only_what_the_publisher_sent(node_of, tmp_path):
+    """Intra-process comms: the bag and a composed subscriber get a message once DDS has taken it,
+    so a publish that raises is missing from the bag as from the publisher's count."""
+    from deadzone_es_ros.io.bag import BagReader
+    from deadzone_es_ros.ros.intra_process import IntraProcessBus
+    from deadzone_es_ros.ros.nodes.plant import PlantNode
+    from deadzone_es_ros.ros.nodes.recorder import Recorder
+
+    bus = IntraProcessBus(("plant", "controller", "extremum_seeker"))
+    plant = node_of(PlantNode, intra_process=bus)
+    recorder = node_of(Recorder, intra_process=bus, bag_path=str(tmp_path / "bag"), sim_time=True)
+    plant.running = True
+    plant.publish_clock(0)
+    plant.step(0.0)
+    plant.pub_theta._dds = FailingPublisher(plant.pub_theta._dds)     # the DDS write under it fails
+    with pytest.raises(ContextWentDown):
+        plant.step(0.0)
+    recorder.close()
+    recorded = {name: info.count for name, info in BagReader(tmp_path / "bag").topics().items()}
+    assert plant.report()["published"] == {"/theta": 1, "/measurement": 1}
+    assert recorded["/theta"] == 1 and recorded["/measurement"] == 1

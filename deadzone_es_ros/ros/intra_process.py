@@ -63,6 +63,9 @@ class IntraProcessPublisher:
         self.sequence = 0
 
     def publish(self, msg) -> None:
+        # DDS first: a publish that raises (a stop shut the context down) reaches no one, not the
+        # bag or a composed node either, and the publisher's count stays what went out
+        self._dds.publish(msg)       # DDS's sequence number stays this one's (see the module docstring)
         self.sequence += 1
         bus = self._bus
         local = bus.subscribers(self.topic_name)
@@ -75,7 +78,6 @@ class IntraProcessPublisher:
                 tap(msg, info)
             if local:
                 bus.enqueue(local, msg, info)
-        self._dds.publish(msg)       # DDS's sequence number stays this one's (see the module docstring)
 
     def get_subscription_count(self) -> int:
         return self._dds.get_subscription_count()
