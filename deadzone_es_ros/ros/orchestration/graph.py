@@ -333,7 +333,7 @@ class Graph:
         deadline = time.monotonic() + self.match_timeout
         edges = self.expected_edges()
         while True:
-            if self.exited() and self._stepped():
+            if self._plant_ended_after_stepping():
                 return            # it ran and has ended already (a tilt at step 0): run() says so
             self.raise_if_failed()
             missing = self.observer.missing_matches(edges)
@@ -344,11 +344,14 @@ class Graph:
                                  f"missing: {', '.join(missing)}\n{self.log_tails()}")
             time.sleep(0.05)
 
-    def _stepped(self) -> bool:
-        """Whether the plant has published θ (its samples still queued counted): it steps only
-        once its readers, the other nodes among them, are matched, so a graph that stepped had
-        matched even if this process's view of the graph had not caught up when a node ended."""
-        if "/theta" not in self.observer.counts:
+    def _plant_ended_after_stepping(self) -> bool:
+        """Whether the plant's process (alone) has exited after publishing θ (samples still queued
+        counted). The plant steps only once its readers, the other nodes among them, are matched,
+        so such a graph had matched even if this process's view of the graph had not caught up;
+        any other exit while matching is a failure to start."""
+        dead = self.exited()
+        plant = [name for name, nodes in self.node_processes.items() if "plant" in nodes]
+        if not dead or set(dead) != set(plant) or "/theta" not in self.observer.counts:
             return False
         self.observer.drain(timeout_s=1.0)
         return self.observer.published("/theta") > 0
