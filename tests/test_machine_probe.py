@@ -28,7 +28,8 @@ def test_the_probe_measures_each_wake_up_keeps_the_stalls_and_never_replays_miss
 
 
 def test_a_late_control_counts_as_on_a_stall_only_when_a_stall_overlaps_the_20_ms_before_it():
-    machine = {0: {"stalls": [(1_000_000_000, 9_000_000)]}, 1: {"stalls": []}}     # 1.000–1.009 s
+    machine = {0: {"stalls": [(1_000_000_000, 9_000_000)], "fifo_priority": 99},    # 1.000–1.009 s
+               1: {"stalls": [], "fifo_priority": 99}}
     plant = {"late_at_ns": [1_005_000_000, 1_025_000_000, 1_030_000_000, 2_000_000_000],
              "stalls_at": [(1_009_000_000, 1)]}
     assert on_stalls(plant, machine) == {"late": 4, "late_kept": 4, "late_on_stalls": 2, "plant_stalls": 1,
@@ -36,6 +37,83 @@ def test_a_late_control_counts_as_on_a_stall_only_when_a_stall_overlaps_the_20_m
     assert on_stalls({**plant, "late_controls": 1500}, machine)["late"] == 1500      # more than it timed
     assert on_stalls({}, machine) is None
     assert on_stalls(plant, {0: {"error": "no result (exit 1)"}}) is None            # no probe: no claim
+    # a probe refused SCHED_FIFO sees ordinary preemption as "stalls": no claim either
+    assert on_stalls(plant, {cpu: {**m, "fifo_priority": None} for cpu, m in machine.items()}) is None
+
+
+def test_the_probe_takes_the_highest_fifo_priority_the_os_grants(monkeypatch):
+    """An rtprio limit below the top (here: nothing above 95 granted) still gives a FIFO probe."""
+    import gc
+    import os
+
+    from deadzone_es_ros.benchmarks import machine_probe
+
+    asked = []
+
+    def capped(pid, policy, param):
+        asked.append(param.sched_priority)
+        if param.sched_priority > 95:
+            raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", capped)
+    monkeypatch.setattr(os, "sched_setaffinity", lambda pid, cpus: None)     # this test process stays as it is
+    try:
+        setup, priority = machine_probe.configure_probe(0)
+    finally:
+        gc.enable()
+    top = os.sched_get_priority_max(os.SCHED_FIFO)
+    assert priority == 95 and asked == list(range(top, 94, -1))
+    assert setup[1] == f"SCHED_FIFO 95 (the highest granted; top {top})"
+
+    monkeypatch.setattr(os, "sched_setscheduler", lambda *a: (_ for _ in ()).throw(PermissionError(1, "no")))
+    try:
+        setup, priority = machine_probe.configure_probe(0)
+    finally:
+        gc.enable()
+    assert priority is None and setup[1].startswith("normal priority (SCHED_FIFO refused")
+
+
+def test_a_probe_stops_cleanly_when_the_benchmark_that_started_it_is_killed(tmp_path):
+    import os
+    import signal
+
+    from tests.paths import wait_for
+
+    script = ("import sys, time\n"
+              "from deadzone_es_ros.benchmarks.graph import start_machine_probes\n"
+              "probes = start_machine_probes(sys.argv[1], 7300.0)\n"
+              "print(' '.join(str(proc.pid) for proc, _ in probes.values()), flush=True)\n"
+              "time.sleep(600)\n")
+    bench = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    pids = [int(pid) for pid in bench.stdout.readline().split()]
+    assert pids
+    wait_for(lambda: all(b"machine_probe" in _cmdline(pid) for pid in pids), timeout=60, what="probes running")
+    bench.send_signal(signal.SIGKILL)
+    bench.wait()
+
+    def gone(pid):
+        try:
+            with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+                return fh.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+        except OSError:
+            return True
+
+    try:
+        wait_for(lambda: all(map(gone, pids)), timeout=60, what="the probes gone with their benchmark")
+    finally:
+        for pid in pids:
+            if not gone(pid):
+                os.kill(pid, signal.SIGKILL)
+    written = sorted(path.name for path in tmp_path.glob("probe*.json"))     # each stopped by SIGTERM, cleanly
+    assert len(written) == len(pids), written
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read()
+    except OSError:
+        return b""
 
 
 def test_the_probe_refuses_bad_arguments_in_one_line_with_status_2(tmp_path):
@@ -63,6 +141,7 @@ def test_the_probe_writes_its_result_when_signalled(tmp_path):
     assert proc.returncode == 0, err
     found = json.loads(out.read_text())
     assert found["cpu"] == cpu and found["setup"][0] == f"pinned to CPU {cpu}"
+    assert found["fifo_priority"] is None or found["setup"][1].startswith(f"SCHED_FIFO {found['fifo_priority']}")
     assert set(found["lateness_us"]) >= {"p50", "p99", "max", "n"} and found["stall_count"] == len(found["stalls"])
 
 

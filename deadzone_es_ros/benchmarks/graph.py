@@ -32,6 +32,8 @@ import time
 
 import numpy as np
 
+from ..ros.environment import PARENT_PID_ENV, exit_with_parent
+
 
 #: The machine probe's default period [us]: a wake-up every 7.3 ms drifts across the 10 ms loop
 #: (at 10 ms it would preempt the same instant of every control, or never), and sees any stall
@@ -58,8 +60,8 @@ def add_arguments(parser) -> None:
                         help="realtime.priority for every node (SCHED_FIFO 1-99 where permitted; default: "
                              "the parameter files')")
     parser.add_argument("--probe-period-us", type=float, default=PROBE_PERIOD_US, metavar="US",
-                        help="the machine probe's wake-up period, one probe per CPU at the top SCHED_FIFO "
-                             f"priority (default {PROBE_PERIOD_US:g}: little load on the graph, and no divisor "
+                        help="the machine probe's wake-up period, one probe per CPU at the highest SCHED_FIFO "
+                             f"priority granted (default {PROBE_PERIOD_US:g}: little load on the graph, and no divisor "
                              "or multiple of the 10 ms loop, so it does not lock onto one phase of it; 0: no probe)")
 
 
@@ -81,6 +83,7 @@ def echo_main(executor_kind: str) -> int:
     DATA_QOS = qos_profile(_DATA)
 
     rclpy.init()
+    exit_with_parent()              # a benchmark that dies takes its echo along (SIGTERM)
     node = rclpy.create_node("bench_echo", start_parameter_services=False)
     pub = node.create_publisher(Float64, "/bench_pong", DATA_QOS)
     node.create_subscription(Float64, "/bench_ping", pub.publish, DATA_QOS)
@@ -160,7 +163,8 @@ def ping_pong(executor_kind: str, pings: int, env: dict, timeout_s: float = 60.0
     DATA_QOS = qos_profile(_DATA)
 
     child = subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.graph", "--echo", executor_kind],
-                             env={**env, ECHO_PRIORITY_ENV: str(priority)}, start_new_session=True,
+                             env={**env, ECHO_PRIORITY_ENV: str(priority), PARENT_PID_ENV: str(os.getpid())},
+                             start_new_session=True,
                              stdout=subprocess.DEVNULL,
                              stderr=subprocess.PIPE, text=True)
     context = rclpy.Context()
@@ -376,7 +380,7 @@ def start_machine_probes(directory: str, period_us: float) -> dict:
         out = os.path.join(directory, f"probe{cpu}.json")
         probes[cpu] = (subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.benchmarks.machine_probe",
                                          "--cpu", str(cpu), "--period-us", f"{period_us:g}", "--out", out],
-                                        start_new_session=True,
+                                        start_new_session=True, env={**os.environ, PARENT_PID_ENV: str(os.getpid())},
                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), out)
     return probes
 
@@ -404,8 +408,9 @@ def stop_machine_probes(probes: dict) -> dict:
 def on_stalls(plant: dict, machine: dict, before_ns: int = 20_000_000) -> dict | None:
     """How many of the plant's late controls and stalls (the first ones it kept the times of) fell
     on a stall of the machine: a probe's wake-up, on either CPU, late by over its threshold and
-    overlapping the ``before_ns`` (two periods) before the event. None without a probe's result."""
-    probed = [m for m in machine.values() if "stalls" in m]
+    overlapping the ``before_ns`` (two periods) before the event. None without the result of a
+    probe that ran at SCHED_FIFO (at normal priority its "stalls" include ordinary preemption)."""
+    probed = [m for m in machine.values() if "stalls" in m and m.get("fifo_priority")]
     if "late_at_ns" not in plant or not probed:
         return None
     stalls = sorted((start, start + late) for m in probed for start, late in m["stalls"])
@@ -463,7 +468,9 @@ def write_histogram(path: str, rt: dict, width_us: float = 10.0) -> None:
     axes[0].set_title("/theta period jitter |Δt − Ts|")
     draw(axes[1], from_bins(hist.get("tick_lateness_us")), "tick lateness vs t0 + k·Ts")
     for cpu, entry in sorted((rt.get("_machine_histograms") or {}).items()):
-        draw(axes[1], from_bins(entry), f"machine: a sleeper at top SCHED_FIFO on CPU {cpu}")
+        priority = (rt.get("machine") or {}).get(cpu, {}).get("fifo_priority")
+        where = f"SCHED_FIFO {priority}" if priority else "normal priority"
+        draw(axes[1], from_bins(entry), f"machine: a sleeper at {where} on CPU {cpu}")
     axes[1].set_title("plant tick lateness against its absolute deadline; the machine's own wake-up lateness")
     draw(axes[2], from_bins(hist.get("control_latency_us")), "measurement published → u received")
     axes[2].set_title("control latency")

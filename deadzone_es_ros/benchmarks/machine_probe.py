@@ -1,7 +1,7 @@
 """The machine's own wake-up latency, next to the graph (``deadzone-es bench graph`` real time).
 
 One probe process per CPU, pinned to it, at the highest SCHED_FIFO priority the OS grants (it
-says when it gets none), sleeps to absolute deadlines every ``--period-us`` on CLOCK_MONOTONIC
+says when it gets none; bench graph then ties nothing to its stalls), sleeps to absolute deadlines every ``--period-us`` on CLOCK_MONOTONIC
 (the plant's own sleeper) and records how late each wake-up is. A wake-up late by more than
 ``--stall-us`` is a *stall*: nothing on that CPU, however high its priority, could run then —
 the vCPU was descheduled by the hypervisor, or the kernel held the CPU. Each stall's start
@@ -22,6 +22,8 @@ import signal
 import sys
 import time
 
+from ..ros.environment import exit_with_parent
+
 #: Stalls kept at most (the count goes on).
 MAX_STALLS = 10_000
 
@@ -39,8 +41,9 @@ def steal_ms(cpu: int) -> float | None:
     return None
 
 
-def configure_probe(cpu: int) -> list[str]:
-    """This process on ``cpu`` alone, at the top SCHED_FIFO priority, no GC: what was done."""
+def configure_probe(cpu: int) -> tuple[list[str], int | None]:
+    """This process on ``cpu`` alone, at the highest SCHED_FIFO priority granted (an rtprio limit
+    may cap it below the top), no GC: what was done, and the priority (None: normal priority)."""
     from ..ros.realtime import set_timer_slack
 
     setup = []
@@ -49,15 +52,25 @@ def configure_probe(cpu: int) -> list[str]:
         setup.append(f"pinned to CPU {cpu}")
     except (AttributeError, OSError) as exc:
         setup.append(f"not pinned ({exc})")
+    granted, refusal = None, "no SCHED_FIFO on this OS"
     try:
-        top = os.sched_get_priority_max(os.SCHED_FIFO)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(top))
-        setup.append(f"SCHED_FIFO {top}")
-    except (AttributeError, OSError) as exc:
-        setup.append(f"normal priority (SCHED_FIFO refused: {exc})")
+        top, bottom = os.sched_get_priority_max(os.SCHED_FIFO), os.sched_get_priority_min(os.SCHED_FIFO)
+        for priority in range(top, bottom - 1, -1):
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+                granted = priority
+                break
+            except OSError as exc:
+                refusal = str(exc)
+    except AttributeError:
+        top = None
+    if granted is None:
+        setup.append(f"normal priority (SCHED_FIFO refused: {refusal})")
+    else:
+        setup.append(f"SCHED_FIFO {granted}" + ("" if granted == top else f" (the highest granted; top {top})"))
     setup.append(set_timer_slack())
     gc.disable()
-    return setup
+    return setup, granted
 
 
 def probe(cpu: int, period_ns: int, stall_ns: int, stop, setup: list[str] | None = None,
@@ -93,6 +106,15 @@ def probe(cpu: int, period_ns: int, stall_ns: int, stop, setup: list[str] | None
             "steal_ms": None if steal_start is None or steal_end is None else steal_end - steal_start}
 
 
+def _say(line: str) -> None:
+    """One line on stderr; a benchmark that died took the pipe's reading end along, and the
+    result file is still to be written (a broken pipe must not end the probe)."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:
+        pass
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="machine_probe", description=__doc__.splitlines()[0])
     parser.add_argument("--cpu", type=int, required=True)
@@ -106,14 +128,16 @@ def main(argv=None) -> int:
     stopping = []
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, lambda *_: stopping.append(True))
-    setup = configure_probe(args.cpu)
-    print(f"machine_probe: CPU {args.cpu}: {'; '.join(setup)}", file=sys.stderr, flush=True)
+    exit_with_parent()          # a benchmark that dies takes its probes along (before the FIFO set-up)
+    setup, priority = configure_probe(args.cpu)
+    _say(f"machine_probe: CPU {args.cpu}: {'; '.join(setup)}")
     result = probe(args.cpu, int(args.period_us * 1e3), int(args.stall_us * 1e3), lambda: bool(stopping), setup)
+    result["fifo_priority"] = priority
     try:
         with open(args.out, "w", encoding="utf-8") as fh:
             json.dump(result, fh)
     except OSError as exc:
-        print(f"machine_probe: error: cannot write '{args.out}': {exc.strerror or exc}", file=sys.stderr)
+        _say(f"machine_probe: error: cannot write '{args.out}': {exc.strerror or exc}")
         return 2
     return 0
 

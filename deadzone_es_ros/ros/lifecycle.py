@@ -21,7 +21,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from ..core.errors import ConfigError
-from .environment import PARENT_PID_ENV, REPORT_DIR_ENV
+from .environment import REPORT_DIR_ENV, exit_with_parent
 from .executor import make_executor
 from .realtime import AnswerCollector, configure_node_realtime, proc_stat_fields
 
@@ -48,50 +48,6 @@ class NodeExit(Exception):
     def __init__(self, status: int, message: str = ""):
         super().__init__(message)
         self.status = status
-
-
-def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5) -> None:
-    """If an orchestrator asked for it (``DEADZONE_ES_PARENT_PID``), end with it, however it ends.
-
-    Linux: ``PR_SET_PDEATHSIG`` makes the kernel send SIGTERM (a clean stop) when the parent
-    dies, even by SIGKILL. (The kernel sends it when the parent *thread* that forked this
-    process exits, which is why the orchestrator forks from a long-lived thread, see
-    :mod:`.orchestration.processes`; the node's own session does not matter to it.) A parent
-    already gone before the prctl took effect is caught at once. A watchdog thread also checks
-    the parent pid every ``poll_s``: it sends the SIGTERM where there is no prctl (not Linux),
-    and if the process still runs ``grace_s`` after the parent went, it ends it hard.
-    """
-    wanted = os.environ.get(PARENT_PID_ENV, "")
-    if not wanted.isdigit():
-        return
-    parent = int(wanted)
-    armed = False
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        PR_SET_PDEATHSIG = 1
-        try:
-            armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0
-        except (OSError, AttributeError):
-            armed = False
-    if os.getppid() != parent:               # the parent died before prctl took effect
-        os.kill(os.getpid(), signal.SIGTERM)
-        armed = True                         # the SIGTERM is sent; the watchdog only enforces
-
-    import threading
-
-    def watchdog() -> None:
-        while os.getppid() == parent:
-            time.sleep(poll_s)
-        if not armed:
-            os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(grace_s)                  # a clean stop normally takes well under a second
-        print(f"parent {parent} is gone and this process did not stop within {grace_s:g} s: exiting",
-              file=sys.stderr, flush=True)
-        faulthandler.dump_traceback(all_threads=True)
-        os._exit(1)
-
-    threading.Thread(target=watchdog, name="exit-with-parent", daemon=True).start()
 
 
 def wait_until_matched(node: Node, executor, publishers: Iterable[tuple[Any, int]], timeout: float,

@@ -14,7 +14,7 @@ children stop however the orchestrator ends:
 * an exception, garbage collection or interpreter exit: a ``weakref.finalize`` (run at exit
   too) does the same SIGINT-then-SIGKILL;
 * SIGKILL (or any death that runs no code): each child has ``PR_SET_PDEATHSIG`` (see
-  :func:`deadzone_es_ros.ros.lifecycle.exit_with_parent`, enabled by ``DEADZONE_ES_PARENT_PID``).
+  :func:`deadzone_es_ros.ros.environment.exit_with_parent`, enabled by ``DEADZONE_ES_PARENT_PID``).
   Linux sends that signal when the *thread* that forked the child exits, so children are
   always forked from a long-lived thread: the main thread, or else one spawner thread that
   lives as long as the process.
