@@ -1,4 +1,5 @@
-"""A node's report counts the publications it made, not the steps it began.
+"""What a node reports at exit: the publications it made (not the steps it began), and the
+seeker's /theta jitter.
 
 A stop (SIGINT shuts the context down) can land between two publications of one step; the
 publish that follows raises. ``bench graph`` compares each node's ``published`` counts with the
@@ -113,3 +114,20 @@ def test_a_composed_recorder_keeps_only_what_the_publisher_sent(node_of, tmp_pat
     recorded = {name: info.count for name, info in BagReader(tmp_path / "bag").topics().items()}
     assert plant.report()["published"] == {"/theta": 1, "/measurement": 1}
     assert recorded["/theta"] == 1 and recorded["/measurement"] == 1
+
+
+def test_the_seekers_theta_jitter_leaves_out_plant_stalls_and_lost_samples(node_of):
+    """Real time: the seeker's /theta period jitter (its report's ``theta_receive_jitter_us``) is
+    |Δreception − Ts| between consecutive samples sent one period apart, as at the plant's side."""
+    from deadzone_es_ros.ros.nodes.extremum_seeker import ExtremumSeekerNode
+
+    seeker = node_of(ExtremumSeekerNode)
+    ms = 1_000_000
+    for sequence, sent_ms, received_ms in ((1, 0, 0.1), (2, 10, 10.3),   # 0.2 ms late: counts
+                                           (3, 40, 40.1),                # the plant skipped 2 periods
+                                           (4, 50, 50.5),                # 0.4 ms: counts
+                                           (6, 60, 60.1)):               # θ(5) lost on the way
+        seeker._theta_received({"publication_sequence_number": sequence, "source_timestamp": 1_000 * ms + sent_ms * ms,
+                                "received_timestamp": 1_000 * ms + round(received_ms * ms)})
+    jitter = seeker.report()["theta_receive_jitter_us"]
+    assert jitter["n"] == 2 and jitter["max"] == 400.0

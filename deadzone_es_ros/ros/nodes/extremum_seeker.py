@@ -60,6 +60,7 @@ class ExtremumSeekerNode(Node):
         self.theta_jitter_us = Histogram(width=1.0, bins=100_000)
         self._theta_received_ns: int | None = None
         self._theta_sequence: int | None = None
+        self._theta_source_ns: int | None = None
         self._period_ns = int(round(config.sample_time * 1e9))
         # publications made, per topic, counted as each publish() returns (see the plant)
         self.published = {topic.name: 0 for topic in _OUTPUTS}
@@ -148,16 +149,25 @@ class ExtremumSeekerNode(Node):
             self.collector.answered()
 
     def _theta_received(self, info) -> None:
-        """Real time: one θ's reception stamp; the interval from the previous one counts when no
-        publication lies between them (a plant that skipped periods is no jitter, as at its side)."""
+        """Real time: one θ's reception stamp; the interval from the previous one counts when the
+        two were consecutive publications sent about one period apart (their source stamps within
+        Ts/2 of Ts): a lost sample or a plant that skipped periods is no jitter, as at its side."""
         received_ns = info.get("received_timestamp") if info else None
-        sequence = info.get("publication_sequence_number") if info else None
         if not received_ns:
             return
-        previous, self._theta_received_ns = self._theta_received_ns, received_ns
-        previous_seq, self._theta_sequence = self._theta_sequence, sequence
-        if previous is not None and (not sequence or sequence == (previous_seq or 0) + 1):
-            self.theta_jitter_us.add(abs(received_ns - previous - self._period_ns) / 1e3)
+        sequence = info.get("publication_sequence_number")
+        source_ns = info.get("source_timestamp")
+        previous = (self._theta_received_ns, self._theta_sequence, self._theta_source_ns)
+        self._theta_received_ns, self._theta_sequence, self._theta_source_ns = received_ns, sequence, source_ns
+        previous_received, previous_sequence, previous_source = previous
+        if previous_received is None:
+            return
+        if sequence and sequence != (previous_sequence or 0) + 1:
+            return                                  # a sample lost between them
+        period = self._period_ns
+        if source_ns and previous_source and abs(source_ns - previous_source - period) > period // 2:
+            return                                  # the plant skipped periods (a stall of its own)
+        self.theta_jitter_us.add(abs(received_ns - previous_received - period) / 1e3)
 
     def report(self) -> dict:
         """What the seeker published per topic (δ(0) once more on /delta) and refused; real time:
