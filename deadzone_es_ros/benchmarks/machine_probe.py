@@ -1,8 +1,9 @@
 """The machine's own wake-up latency, next to the graph (``deadzone-es bench graph`` real time).
 
 One probe process per CPU, pinned to it, at the highest SCHED_FIFO priority the OS grants (it
-says when it gets none; bench graph then ties nothing to its stalls), sleeps to absolute deadlines every ``--period-us`` on CLOCK_MONOTONIC
-(the plant's own sleeper) and records how late each wake-up is. A wake-up late by more than
+says when it gets none; bench graph then ties nothing to its stalls), sleeps to absolute
+deadlines every ``--period-us`` on CLOCK_MONOTONIC (the plant's own sleeper) and records how
+late each wake-up is. A wake-up late by more than
 ``--stall-us`` is a *stall*: nothing on that CPU, however high its priority, could run then —
 the vCPU was descheduled by the hypervisor, or the kernel held the CPU. Each stall's start
 (CLOCK_MONOTONIC, the clock every process on the machine shares) and length are kept, so the
