@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from deadzone_es_ros.ros.realtime import (AnswerCollector, GcSafePoint, PeriodicSchedule, absolute_sleeper,
-                                          configure_realtime)
+                                          configure_realtime, silence_start_after_stall)
 
 MS = 1_000_000
 
@@ -291,3 +291,28 @@ def test_the_plants_outputs_before_the_input_equal_the_step_for_a_model_without_
         applied, y, theta = plant.step(u_arr)
         assert np.array_equal(y, y_ahead) and float(theta[0]) == theta_ahead
         assert np.array_equal(applied, applied_ahead)
+
+
+def test_a_plant_that_keeps_missing_a_period_still_times_the_silent_controller_out():
+    """The plant's watchdog (timeout 0.1 s, Ts = 10 ms): the controller's last u at 0 s, then
+    nothing; the plant misses one period every 8 ticks (a loaded host). Its own absence is
+    excused, period by period, but the controller's silence in between adds up."""
+    Ts, timeout = 0.01, 0.1
+    start, now, timed_out_at = 0.0, 0.0, None
+    for i in range(100):
+        missed = 1 if i % 8 == 7 else 0
+        now += Ts * (1 + missed)
+        if missed:
+            start = silence_start_after_stall(start, 0.0, missed * Ts, now)
+        if now - start > timeout:
+            timed_out_at = now
+            break
+    assert timed_out_at is not None and timed_out_at < 0.13     # 0.1 s of its silence, plus the excused periods
+
+
+def test_a_long_stall_of_the_plant_is_no_silence_of_the_controller():
+    """SIGSTOP of the plant for 2 s, 5 ms after the last u: the controller has the rest of its
+    timeout once the plant is back, and what it was silent before the stall still counts."""
+    assert silence_start_after_stall(0.0, 1.0, 2.0, 3.01) == pytest.approx(3.0)
+    assert silence_start_after_stall(2.5, 1.0, 2.0, 3.01) == pytest.approx(3.01)  # began asking later: never beyond now
+    assert silence_start_after_stall(0.5, None, 0.02, 0.6) == pytest.approx(0.52)  # no u yet: from when it began asking

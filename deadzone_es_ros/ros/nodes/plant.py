@@ -38,7 +38,7 @@ from ..intra_process import IntraProcessBus, create_publisher, create_subscripti
 from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import command_reader_qos, topic_qos
-from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
+from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack, silence_start_after_stall
 
 TILT_EXIT_STATUS = 3
 #: Real time: late controls and stalls whose times the report keeps (the counts go on).
@@ -276,10 +276,15 @@ class PlantNode(Node):
                 tick = schedule.wait(should_stop)
                 if tick is None:
                     break
-                if tick.missed or self.k == 0:
-                    # the plant itself was away (its first tick, or a stall of this process): the
-                    # controller answers measurements, so its silence meanwhile is no fault of its own
+                if self.k == 0:            # the controller's silence counts from the first tick
                     self._asking_since_s = tick.now_ns / 1e9
+                elif tick.missed:
+                    # the plant itself was away (a stall of this process): the controller answers
+                    # measurements, so the periods skipped are no silence of its own
+                    with self._u_lock:
+                        last_u_s = self._last_u_s
+                    self._asking_since_s = silence_start_after_stall(
+                        self._asking_since_s, last_u_s, tick.missed * self.sample_time, tick.now_ns / 1e9)
                 self.on_tick(tick)
                 # after the publication, long before the next deadline: bookkeeping, logs, GC, next messages
                 if tick.missed:
