@@ -106,3 +106,30 @@ def test_a_crashed_node_restarted_rejoins_the_running_real_time_loop(graph, node
              what=f"the loop closed again through the restarted {node}")
     result = g.stop()
     assert result.exit_codes[node] == 0 and result.exit_codes["plant"] == 0, result.logs
+
+
+def test_a_stalled_controller_takes_its_backlog_and_answers_only_the_newest_measurement(graph):
+    """SIGSTOP of the controller for 0.2 s (20 periods): once it runs again, the measurements
+    queued meanwhile update its estimate in order, and only the newest is answered. Answering each
+    in turn had sent the plant a burst of u computed for states up to the stall's length old."""
+    g = graph({"simulation.t_end": 1000.0, "command_timeout": 1.0, "tilt_limit": 10.0}, mode="realtime")
+    wait_for(lambda: g.observer.count("/theta") >= 100, what="the loop running")
+    controller = g.processes["controller"]
+    os.kill(controller.pid, signal.SIGSTOP)
+    try:
+        wait_for(lambda: open(f"/proc/{controller.pid}/stat").read().split(") ")[1][0] == "T",
+                 what="the controller stopped")
+        before = g.observer.count("/theta")
+        # 20 periods published meanwhile: an event (the plant's own count), not a duration
+        wait_for(lambda: g.observer.count("/theta") >= before + 20 or g.processes["plant"].poll() is not None,
+                 what="20 measurements while the controller is stopped")
+    finally:
+        os.kill(controller.pid, signal.SIGCONT)
+    after = g.observer.count("/theta")
+    wait_for(lambda: g.observer.count("/theta") >= after + 50 or g.processes["plant"].poll() is not None,
+             what="50 steps after the stall (or the plant's tilt stop)")
+    result = g.stop()
+    plant, answered = result.reports["plant"], result.reports["controller"]
+    assert answered["backlog_skipped"] >= 15, (answered, g.log_tails(["controller"]))
+    assert answered["published_u"] <= plant["ticks"] - 15 + 1, (answered["published_u"], plant["ticks"])
+    assert "Traceback" not in "".join(result.logs.values())

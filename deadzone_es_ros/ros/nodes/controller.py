@@ -24,6 +24,7 @@ from ..guards import InputGate, NanGuard, SequenceCheck, within
 from ..intra_process import IntraProcessBus, create_publisher, create_subscription
 from ..lifecycle import lockstep_peers, main_for, start_answer_collector, wait_until_matched
 from ..parameters import declare_node_parameters
+from ..executor import take_queued
 from ..qos import topic_qos
 from ..realtime import AnswerCollector
 
@@ -55,6 +56,12 @@ class ControllerNode(Node):
         # controller answers the plant's first measurement whoever else is up
         self.delta_latest = np.zeros(1) if self.mode == "realtime" else None
         self.u_last = np.zeros(1)        # the u command fed to the filter's update
+        # real time: a measurement older than half a period when it is handled (stamped by the
+        # plant at its deadline) may have a backlog behind it (this process was stalled): the
+        # queued ones are taken first, each updating the estimate, and only the newest is answered
+        self._stale_after_ns = int(round(config.sample_time * 1e9)) // 2
+        self._catching_up = False
+        self.backlog_skipped = 0         # measurements taken in a catch-up and not answered
         # real time: measurement received (its reader's stamp) → u published, 1 µs bins to 100 ms
         self.answer_us = Histogram(width=1.0, bins=100_000)
         self.collector: AnswerCollector | None = None     # real time, realtime.gc freeze: GC after answers
@@ -96,11 +103,12 @@ class ControllerNode(Node):
 
     def report(self) -> dict:
         """What the controller refused: non-finite or implausible (beyond
-        ``controller.measurement_limit``) samples, and messages of a second publisher."""
+        ``controller.measurement_limit``) samples, and messages of a second publisher; real time:
+        the measurements of a backlog it took without answering them (after a stall of its own)."""
         return {"mode": self.mode, "published_u": self.k, "rejected_measurement": self.guard_meas.rejected,
                 "rejected_delta": self.guard_delta.rejected, "refused_measurement": self.gate_meas.refused,
                 "refused_delta": self.gate_delta.refused, "published": dict(self.published),
-                "answer_us": self.answer_us.distribution(),
+                "answer_us": self.answer_us.distribution(), "backlog_skipped": self.backlog_skipped,
                 "gc_collections": None if self.collector is None else self.collector.collections,
                 "gc_longest_us": None if self.collector is None else self.collector.point.longest_us}
 
@@ -151,7 +159,17 @@ class ControllerNode(Node):
         if self.mode == "lockstep":
             self.measured += 1
             self.try_publish()
-        else:                    # real time: answer every measurement, whoever else is up
+        else:                    # real time: answer the newest measurement, whoever else is up
+            if self._catching_up:
+                self.backlog_skipped += 1
+                return
+            stamp = msg.header.stamp
+            if time.time_ns() - (stamp.sec * 1_000_000_000 + stamp.nanosec) > self._stale_after_ns:
+                self._catching_up = True
+                try:             # the measurements queued behind this one update the estimate, in order
+                    take_queued(self.gate_meas.subscription)
+                finally:
+                    self._catching_up = False
             self.publish_u(self.delta_latest)
             received = info.get("received_timestamp") if info else None
             if received:         # the controller's share of the control latency (system clock)
