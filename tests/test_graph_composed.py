@@ -54,7 +54,10 @@ def test_a_composed_recorded_run_reads_its_summary_from_the_bag(tmp_path):
     again = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "summarize", str(bag)],
                            capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["delta_hat_final"] == summary["delta_hat_final"]
+    from_bag = json.loads(again.stdout)
+    # the bag's run record holds the command-line parameters too (--es-start here, no --config)
+    for key in ("delta_hat_final", "convergence_time_s", "cost_initial", "cost_final"):
+        assert from_bag[key] == summary[key], key
 
 
 def _container(*own, params=(), files=()):

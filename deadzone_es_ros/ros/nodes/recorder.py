@@ -86,7 +86,8 @@ def complete_run_metadata(run: dict) -> dict:
     graph's nodes refuse them and say why)."""
     given = dict(run)
     params = given.get("parameters")
-    if params is None and given.get("param_files"):
+    if params is None and (given.get("param_files") is not None or given.get("overrides")):
+        # param_files [] (a run from the thesis defaults and command-line overrides) counts too
         try:
             params = load_parameter_files(given["param_files"])
         except ConfigError as exc:
