@@ -118,3 +118,52 @@ def test_simulate_prints_its_summary_before_it_writes_files(tmp_path):
     out = tmp_path / "out"
     proc = _cli("simulate", "--t-end", "5", "--out", str(out))
     assert proc.returncode == 0 and proc.stdout.lstrip().startswith("{") and (out / "series.csv").is_file()
+
+
+def _cli_on_a_full_disk(size_bytes, *args, cwd=None):
+    """The verb with a file-size limit standing in for a full disk (CPython ignores SIGXFSZ: a
+    write past it fails with EFBIG, as one on a full disk fails with ENOSPC)."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size_bytes, resource.RLIM_INFINITY))
+
+    return subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", *args], capture_output=True, text=True,
+                          timeout=600, cwd=cwd, preexec_fn=limit)
+
+
+@pytest.mark.parametrize("target", ["metadata.yaml", "bag_v0_1_0_0.mcap", "."])
+def test_an_output_over_the_input_bag_is_refused_and_the_bag_stays(tmp_path, target):
+    bag = tmp_path / "bag"
+    shutil.copytree(FIXTURE, bag)
+    before = {path.name: path.read_bytes() for path in bag.iterdir()}
+    out = bag / target if target != "." else next(bag.glob("*.mcap"))
+    _one_line_exit_2(_cli("summarize", str(bag if target != "." else out), "--json", str(out)), "would overwrite")
+    _one_line_exit_2(_cli("plot", str(bag), "--out", str(out)), "would overwrite")
+    assert {path.name: path.read_bytes() for path in bag.iterdir()} == before
+
+
+def test_simulate_on_a_full_disk_keeps_its_summary_and_leaves_no_half_written_file(tmp_path):
+    import json
+
+    out = tmp_path / "out"
+    proc = _cli_on_a_full_disk(300_000, "simulate", "--t-end", "100", "--out", str(out),
+                               "--json", str(tmp_path / "s.json"))
+    _one_line_exit_2(proc, "--out")
+    printed = json.loads(proc.stdout)
+    assert json.loads((tmp_path / "s.json").read_text()) == printed          # --json first: it fit
+    assert not (out / "series.csv").exists() and not list(out.glob(".*partial*")), sorted(out.iterdir())
+
+
+@pytest.mark.graph
+def test_run_keeps_its_result_when_its_plot_cannot_be_written(tmp_path):
+    import json
+
+    proc = _cli_on_a_full_disk(40_000, "run", "--t-end", "2", "--out", str(tmp_path / "out"),
+                               "--json", str(tmp_path / "r.json"), "--log-dir", str(tmp_path / "logs"))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr      # (progress lines before)
+    assert proc.stderr.strip().splitlines()[-1].startswith("deadzone-es run: error: cannot write into --out")
+    # (the limit also fails Fast DDS's shared-memory segments, which it reports on stdout first)
+    printed = json.loads(proc.stdout[proc.stdout.find("\n{") + 1:] if not proc.stdout.startswith("{") else proc.stdout)
+    assert printed["steps"] == 200 and json.loads((tmp_path / "r.json").read_text()) == printed
+    assert not (tmp_path / "out" / "run.png").exists()

@@ -34,6 +34,11 @@ def plot_run(time, delta_hat, theta, cost, gradient, path: str, title: str = "",
     axes[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from .atomic_file import replaced_atomically
+
+    try:
+        with replaced_atomically(path) as tmp:       # a full disk leaves no half-written PNG
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
     return path

@@ -49,12 +49,20 @@ def raw_parameters(args: argparse.Namespace) -> dict:
     return params
 
 
-def check_output(path: str | None, what: str, directory: bool = False) -> None:
+def check_output(path: str | None, what: str, directory: bool = False, inputs: tuple = ()) -> None:
     """Before a run: fail with one line unless ``path`` (a file, or a ``directory``) can be
-    created and written, so that no result is lost after the run."""
+    created and written, so that no result is lost after the run; never over one of ``inputs``
+    (a bag's file, or a file of a bag directory: the recording would be destroyed)."""
     if not path:
         return
     from ..errors import CliError
+
+    out = os.path.realpath(path)
+    for given in inputs:
+        source = os.path.realpath(given)
+        inside = os.path.isdir(source) and os.path.commonpath([source, out]) == source and os.path.exists(out)
+        if out == source or inside:
+            raise CliError(f"{what} '{path}' would overwrite the input '{given}'; give another path")
 
     target = os.path.abspath(path) if directory else os.path.dirname(os.path.abspath(path))
     if not directory and os.path.isdir(path):
@@ -85,13 +93,16 @@ def check_number(value, flag: str, minimum: float | None = None, exclusive: bool
 
 
 def write_json(path: str | None, payload: dict) -> None:
+    """``payload`` as JSON in ``path`` (None: nothing), complete or not at all; a failure is one line."""
     if not path:
         return
     from ..errors import CliError
 
+    from ...io.atomic_file import replaced_atomically
+
     try:
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        with open(path, "w", encoding="utf-8") as handle:
+        with replaced_atomically(path) as tmp, open(tmp, "w", encoding="utf-8") as handle:
             json.dump(payload, handle, indent=2, sort_keys=True)
             handle.write("\n")
     except OSError as exc:

@@ -22,10 +22,10 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    check_output(args.out, "--out")                  # before the bag is read: one line, exit 2
+    check_output(args.out, "--out", inputs=(args.bag,))      # before the bag is read: one line, exit 2
     run = load_run(args.bag, "plot", namespace=args.namespace)
     out = args.out or os.path.normpath(str(run.bag)).removesuffix(".mcap") + ".png"
-    check_output(out, "--out")
+    check_output(out, "--out", inputs=(args.bag, str(run.bag)))
     es_start = run.es_start_step * run.sample_time if run.es_start_step >= 0 else None
     title = f"{run.model} model, {run.mode or '?'} run, true δ = {run.true_dead_zone:g}"
     if run.truncation:

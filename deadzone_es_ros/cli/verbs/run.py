@@ -320,18 +320,24 @@ def _main(args, interrupts: _Interrupts) -> int:
         if note:
             summary["bag_note"] = note[2:]
     if args.out:
-        from ...io.plotting import plot_run
-        os.makedirs(args.out, exist_ok=True)
-        start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
-        gradient = series["gradient"][:steps]
-        summary["png"] = plot_run(np.arange(steps) * config.sample_time, delta_hat[:steps], theta[:steps],
-                                  cost[:steps], gradient, os.path.join(args.out, "run.png"),
-                                  title=f"{config.plant.model} model ({args.mode} graph), true δ = "
-                                        f"{config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
-                                  true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
-        write_json(os.path.join(args.out, "summary.json"), summary)
+        summary["png"] = os.path.join(args.out, "run.png")
+    # the result first (stdout, --json), then --out's files: a plot that cannot be written loses nothing
     write_json(args.json, summary)
-    print(json.dumps(summary, indent=2, sort_keys=True))
+    print(json.dumps(summary, indent=2, sort_keys=True), flush=True)
+    if args.out:
+        from ...io.plotting import plot_run
+
+        start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
+        try:
+            os.makedirs(args.out, exist_ok=True)
+            plot_run(np.arange(steps) * config.sample_time, delta_hat[:steps], theta[:steps], cost[:steps],
+                     series["gradient"][:steps], summary["png"],
+                     title=f"{config.plant.model} model ({args.mode} graph), true δ = "
+                           f"{config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
+                     true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
+        except OSError as exc:
+            raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
+        write_json(os.path.join(args.out, "summary.json"), summary)
     if failed:
         for name in failed:
             print(f"deadzone-es run: {name} exited {failed[name]}; log: {graph.log_path(name)}",

@@ -9,6 +9,7 @@ import numpy as np
 
 from ...core.summary import run_summary
 from ...core.topology import RUN_SERIES
+from ...io.atomic_file import replaced_atomically
 from ..errors import CliError
 from ._common import add_experiment_arguments, check_output, experiment_from_args, write_json
 
@@ -24,7 +25,8 @@ def write_series(path: str, result) -> None:
     """``series.csv``: a header ``t,theta,u,delta,delta_hat,cost,gradient`` (the loop's series of
     the topology table) and one row per step."""
     table = np.column_stack([result.time] + [result[name] for name in RUN_SERIES])
-    np.savetxt(path, table, delimiter=",", header="t," + ",".join(RUN_SERIES), comments="", fmt="%.17g")
+    with replaced_atomically(path) as tmp:
+        np.savetxt(tmp, table, delimiter=",", header="t," + ",".join(RUN_SERIES), comments="", fmt="%.17g")
 
 
 def write_identification_data(path: str, result) -> None:
@@ -33,7 +35,8 @@ def write_identification_data(path: str, result) -> None:
     outputs = np.asarray(result["y"]).reshape(result.steps, -1)
     names = ["t", "excitation", "u_applied"] + [f"y{j + 1}" for j in range(outputs.shape[1])]
     table = np.column_stack([result.time, result["excitation"], result["u_applied"], outputs])
-    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    with replaced_atomically(path) as tmp:
+        np.savetxt(tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
 
 def main(args) -> int:
@@ -48,12 +51,12 @@ def main(args) -> int:
         summary["png"] = os.path.join(args.out, "run.png")
         summary["series"] = os.path.join(args.out, "series.csv")
     print(json.dumps(summary, indent=2, sort_keys=True), flush=True)     # the result first: then files
+    write_json(args.json, summary)                                       # the small one before --out's
     if args.out:
         try:
             _write_outputs(args.out, config, result, summary)
         except OSError as exc:
             raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
-    write_json(args.json, summary)
     if result.stopped_reason:
         print(f"stopped: {result.stopped_reason}")
         return 1

@@ -23,7 +23,7 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    check_output(args.json, "--json")                # before the bag is read: one line, exit 2
+    check_output(args.json, "--json", inputs=(args.bag,))    # before the bag is read: one line, exit 2
     run = load_run(args.bag, "summarize", namespace=args.namespace)
     summary = run_summary(run.signals, run.config, run.wall_time_s,
                           str(run.truncation) if run.truncation else None)
