@@ -35,6 +35,10 @@ def _one_line_exit_2(proc, *words):
     (("bench", "restart", "--nodes", "plant,bogus"), ("--nodes", "bogus")),
     (("bench", "restart", "--json", "/proc/no/such/dir/r.json"), ("--json",)),
     (("bench", "graph", "--realtime-only", "--probe-period-us", "5"), ("--probe-period-us",)),
+    (("run", "--t-end", "1", "--namespace", "bad ns"), ("--namespace", "'bad ns' is not a valid ROS name")),
+    (("run", "--t-end", "1", "--log-dir", "/etc/passwd/x"), ("--log-dir", "Not a directory")),
+    (("monitor", "hz", "--namespace", "1robot", "theta"), ("--namespace", "'1robot'")),
+    (("simulate", "--t-end", "abc"), ("--t-end", "invalid float value")),      # argparse's own errors: one line too
 ])
 def test_bad_values_and_paths_are_refused_before_anything_runs(args, words):
     _one_line_exit_2(_cli(*args), *words)
@@ -167,3 +171,12 @@ def test_run_keeps_its_result_when_its_plot_cannot_be_written(tmp_path):
     printed = json.loads(proc.stdout[proc.stdout.find("\n{") + 1:] if not proc.stdout.startswith("{") else proc.stdout)
     assert printed["steps"] == 200 and json.loads((tmp_path / "r.json").read_text()) == printed
     assert not (tmp_path / "out" / "run.png").exists()
+
+
+def test_a_reader_that_goes_away_ends_the_verb_quietly(tmp_path):
+    """``deadzone-es params | head -1``: the pipe closes under the verb, which ends without a traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.cli", "params"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()
+    said = proc.stderr.read()
+    assert proc.wait(timeout=300) == 141 and "Traceback" not in said, said

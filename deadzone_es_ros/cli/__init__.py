@@ -23,8 +23,16 @@ VERBS = {module.__name__.rsplit(".", 1)[1]: module
                         identify)}
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument error is one line and exit status 2, as every other bad input (``--help``
+    still shows the usage)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="deadzone-es", description="Dead-zone compensation by discrete-time extremum seeking.")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     sub.required = True
@@ -46,6 +54,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"deadzone-es {args.verb}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of stdout went away (deadzone-es … | head): end quietly, as a Unix tool does
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 __all__ = ["CliError", "VERBS", "build_parser", "main"]

@@ -13,6 +13,8 @@ into ``rclpy.qos.QoSProfile`` objects and the bag writer into ``offered_qos_prof
 
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -102,9 +104,20 @@ PLANT_OUTPUT_TOPICS = tuple(t.name for t in TOPICS if t.plant_output)
 
 
 def normalize_namespace(namespace: str) -> str:
-    """``robot1``, ``/robot1/`` -> ``/robot1``; empty or ``/`` -> ``/`` (the root namespace)."""
+    """``robot1``, ``/robot1/`` -> ``/robot1``; empty or ``/`` -> ``/`` (the root namespace).
+    A token that is no ROS name (letters, digits and ``_``, not starting with a digit) is a
+    ValueError naming it."""
+    if not isinstance(namespace, str) and namespace is not None:
+        raise ValueError(f"namespace {namespace!r} is not a string")
     parts = [p for p in (namespace or "").split("/") if p]
+    for part in parts:
+        if not _NAME_TOKEN.fullmatch(part):
+            raise ValueError(f"namespace '{namespace}': '{part}' is not a valid ROS name "
+                             "(letters, digits and _, not starting with a digit)")
     return "/" + "/".join(parts)
+
+
+_NAME_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def resolve(name: str, namespace: str = "/") -> str:

@@ -109,9 +109,20 @@ def write_json(path: str | None, payload: dict) -> None:
         raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None
 
 
+def namespace_argument(value: str) -> str:
+    """``--namespace``'s type: a valid ROS namespace, or one line (argparse) naming the bad token."""
+    from ...core.topology import normalize_namespace
+
+    try:
+        normalize_namespace(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return value
+
+
 def add_namespace_argument(parser, default_help: str) -> None:
     """``--namespace NS``: the graph's ROS namespace (topic names resolve through core.topology)."""
-    parser.add_argument("--namespace", metavar="NS", default=None,
+    parser.add_argument("--namespace", metavar="NS", default=None, type=namespace_argument,
                         help="ROS namespace of the graph (/robot1: /robot1/theta …; /clock stays global); "
                              + default_help)
 

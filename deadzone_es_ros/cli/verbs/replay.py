@@ -60,7 +60,12 @@ def bag_namespace(reader: BagReader) -> str:
         run = reader.run_metadata() or {}
     except BagError:
         run = {}
-    return normalize_namespace(run.get("namespace") or "/") if isinstance(run, dict) else "/"
+    if not isinstance(run, dict):
+        return "/"
+    try:
+        return normalize_namespace(run.get("namespace") or "/")
+    except ValueError as exc:
+        raise CliError(f"bag '{reader.path}': run record: {exc}") from None
 
 
 def remap_topics(recorded, recorded_ns: str, namespace: str) -> dict[str, str]:

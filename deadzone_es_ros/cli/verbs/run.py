@@ -23,7 +23,8 @@ import numpy as np
 
 from ..errors import CliError
 from ...core.config import build_config
-from ._common import add_experiment_arguments, check_output, overrides_from_args, raw_parameters, write_json
+from ._common import (add_experiment_arguments, check_output, namespace_argument, overrides_from_args,
+                      raw_parameters, write_json)
 
 HELP = "run the three-node ROS 2 graph (lockstep or real time) and summarise it"
 
@@ -37,7 +38,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", metavar="DIR", help="write run.png and summary.json into DIR")
     parser.add_argument("--log-dir", metavar="DIR",
                         help="node logs and pids.json (the node PIDs) here (default: a temporary directory)")
-    parser.add_argument("--namespace", default="/", metavar="NS",
+    parser.add_argument("--namespace", default="/", metavar="NS", type=namespace_argument,
                         help="run the graph in this ROS namespace (/robot1: /robot1/theta …; /clock stays global)")
     parser.add_argument("--compose", action="store_true",
                         help="run the three nodes in one process (graph_container): the same numbers; in "
@@ -263,6 +264,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     config = build_config(params)                    # one clear line before any process starts
     check_output(args.json, "--json")                # and no result lost to a bad path after it
     check_output(args.out, "--out", directory=True)
+    check_output(args.log_dir, "--log-dir", directory=True)
     if args.record:
         if os.path.exists(args.record) and (not os.path.isdir(args.record) or os.listdir(args.record)):
             raise CliError(f"--record '{args.record}' already exists; choose another bag path")
