@@ -124,3 +124,12 @@ def test_the_first_admitted_message_is_said_in_the_log_once():
     assert lockstep.admit({"publication_sequence_number": 7}) and not lockstep.admit(
         {"publication_sequence_number": 9})
     assert [t for lv, t in lockstep._node.logger.lines if lv == "info"] == ["/u: first message received"]
+
+
+def test_a_stray_publishers_first_message_is_refused_while_the_controller_is_talking():
+    """``ros2 topic pub --once /u …`` during a run: its #1 comes 5 ms after the controller's last
+    u, so it is a second publisher, not a restart: refused (motor off), never applied."""
+    gate, clock = _gate(publishers=2)
+    assert all(_feed(gate, clock, range(1, 501)))            # the controller, every 10 ms
+    assert _feed(gate, clock, [1], period=0.005) == [False]  # the stray one's only message
+    assert gate.conflict and any("input refused" in text for _, text in gate._node.logger.lines)

@@ -102,13 +102,15 @@ class InputGate:
       are named in the log, once. "Live" is read from the sequence numbers: a publisher that
       restarted begins a new sequence and the old one never continues, while two publishers
       interleave theirs. So a crashed publisher that discovery still counts (until its lease
-      expires) does not keep its restarted successor out. The number where the previous
+      expires) does not keep its restarted successor out. A new sequence that begins while the
+      current one was heard within ``live_s`` is a second publisher from its first message (a
+      ``ros2 topic pub --once`` is never obeyed): a restart takes longer. The number where the previous
       sequence stopped is forgotten once it has been silent ``forget_s``: a successor whose
       numbers pass it later is no second publisher.
     """
 
     def __init__(self, node, topic: str, lockstep: bool, hold: str, forget_s: float = 5.0,
-                 clock=time.monotonic):
+                 clock=time.monotonic, live_s: float = 0.1):
         self._node = node
         self.topic = topic
         self.lockstep = lockstep
@@ -117,6 +119,7 @@ class InputGate:
         self.refused = 0
         self.conflict = False
         self.forget_s = forget_s
+        self.live_s = live_s
         self._clock = clock
         self._last: int | None = None
         self._last_at = 0.0                        # when the current sequence was last heard of
@@ -161,10 +164,11 @@ class InputGate:
                     self._last = sequence
                     self._last_at = now
                     return True
-            else:                              # a new sequence: a restarted publisher, or a second one
+            elif now - self._last_at >= self.live_s:   # a new sequence after a silence: a restart
                 self._switched_from, self._switched_at = self._last, self._last_at
                 self._last, self._last_at = sequence, now
                 return True
+            # else a new sequence while the current one was heard just now: a second publisher
         if not self.conflict:
             self.conflict = True
             names = self.publisher_names()

@@ -266,12 +266,12 @@ class PlantNode(Node):
         :class:`~deadzone_es_ros.ros.realtime.PeriodicSchedule`). A wake-up late by a whole period
         or more skips the samples it missed (counted, the schedule moves on) instead of replaying
         them with a stale u; the watchdog turns the motor off while u is missing."""
-        schedule = PeriodicSchedule(self.step_ns, int(round(self.config.parameters["realtime.wake_margin"] * 1e9)))
         stopping = self._stop_loop.is_set
         should_stop = lambda: stopping() or not self.running     # noqa: E731
-        self.get_logger().info(f"real time: {set_timer_slack()}")
-        self._prepare()
-        try:
+        try:                # the set-up too: whatever ends this thread ends the process, said
+            schedule = PeriodicSchedule(self.step_ns, int(round(self.config.parameters["realtime.wake_margin"] * 1e9)))
+            self.get_logger().info(f"real time: {set_timer_slack()}")
+            self._prepare()
             while not should_stop():
                 tick = schedule.wait(should_stop)
                 if tick is None:
