@@ -15,7 +15,7 @@ from typing import Any
 
 from ..core.topology import SERIES_TOPICS
 from .bag.errors import BagError
-from .bag.layout import RUN_METADATA_NAME
+from .bag.layout import RECORDING_METADATA_NAME, RUN_METADATA_NAME
 from .bag.reader import BagReader, Truncation, read_float_series
 
 #: series name -> topic of every per-step series (topology table).
@@ -58,8 +58,14 @@ def recorded_wall_time_s(reader: BagReader) -> float | None:
     """The wall-clock span of the /theta samples from the recorder's reception report (the
     definition ``deadzone-es run`` uses); None without the report."""
     recording = reader.recording_metadata() or {}
-    theta_stats = (recording.get("topics") or {}).get(SERIES_TOPICS["theta"]) or {}
-    first, last = theta_stats.get("first_wall_ns"), theta_stats.get("last_wall_ns")
+    topics = recording.get("topics") or {}
+    theta_stats = (topics.get(SERIES_TOPICS["theta"]) if isinstance(topics, dict) else None) or {}
+    first, last = ((theta_stats.get("first_wall_ns"), theta_stats.get("last_wall_ns"))
+                   if isinstance(theta_stats, dict) else (None, None))
+    if not isinstance(topics, dict) or not isinstance(theta_stats, dict) or any(
+            v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))) for v in (first, last)):
+        raise BagError(f"bag '{reader.path}': the '{RECORDING_METADATA_NAME}' record's 'topics' must map "
+                       "topic names to reception statistics (first_wall_ns, last_wall_ns: numbers)")
     return (last - first) / 1e9 if first is not None and last is not None else None
 
 

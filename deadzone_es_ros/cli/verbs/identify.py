@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 from ..errors import CliError
 
@@ -41,54 +42,97 @@ def add_arguments(parser) -> None:
 # -- reading -----------------------------------------------------------------------------------------
 
 def read_bag(path: str):
-    """(r, u, y, sample_time, run parameters or None) from a bag."""
+    """(r, u, y, sample_time, run parameters or {}, notes) from a bag; ``notes``: ``warning``,
+    what the reader worked around, and ``truncation``, where a truncated bag stops (or None)."""
     import numpy as np
 
-    from ...io.bag import BagError, BagReader, cdr_float64
+    from ...core.errors import ConfigError
+    from ...core.parameters import SPECS, check_value
+    from ...io.bag import BagError, BagReader
 
     try:
         reader = BagReader(path)
         r, rows = [], []
         for message in reader.messages(["/excitation", "/measurement"]):
             if message.topic == "/excitation":
-                r.append(cdr_float64(message.data))
+                r.append(message.float64())
             else:
                 rows.append(list(message.decode().position))
+        truncation = reader.truncation
         run = reader.run_metadata()
     except BagError as exc:
         raise CliError(str(exc)) from None
     if not r:
-        raise CliError(f"bag '{path}' has no /excitation messages: record an identification experiment "
-                       "(--config config/identify.yaml)")
+        raise CliError(f"bag '{path}' has no /excitation messages"
+                       + (f" ({truncation})" if truncation else "")
+                       + ": record an identification experiment (--config config/identify.yaml)")
     if not rows:
-        raise CliError(f"bag '{path}' has no /measurement messages")
+        raise CliError(f"bag '{path}' has no /measurement messages" + (f" ({truncation})" if truncation else ""))
     width = len(rows[0])
     if width < 2 or any(len(row) != width for row in rows):
         raise CliError(f"bag '{path}': /measurement positions must be y followed by u_applied, of one length")
     steps = min(len(r), len(rows))
     data = np.asarray(rows[:steps], dtype=float)
     params = (run or {}).get("parameters") or {}
-    return np.asarray(r[:steps]), data[:, -1], data[:, :-1], params.get("sample_time", 0.01), params
+    try:
+        sample_time = check_value(SPECS["sample_time"], params.get("sample_time", SPECS["sample_time"].default))
+    except ConfigError as exc:
+        raise CliError(f"bag '{path}': the run metadata's {exc}") from None
+    notes = {"warning": reader.warning,
+             "truncation": f"bag '{path}' is {truncation}; identified from the readable {steps} steps"
+             if truncation else None}
+    return np.asarray(r[:steps]), data[:, -1], data[:, :-1], sample_time, params, notes
 
 
 def read_csv(path: str):
+    """(r, u, y, sample_time, None, no notes) from an offline run's identification.csv; a file that is
+    not one (not UTF-8 text, rows of another width, no data, a t column that does not increase)
+    is one line (CliError) naming the file and the problem."""
+    import math
+
     import numpy as np
 
     if os.path.isdir(path):
         path = os.path.join(path, "identification.csv")
     if not os.path.isfile(path):
         raise CliError(f"'{path}' is neither a bag nor an identification.csv")
-    with open(path, encoding="utf-8") as handle:
-        header = handle.readline().strip().split(",")
+    try:
+        with open(path, encoding="utf-8") as handle:
+            lines = handle.read().splitlines()
+    except UnicodeDecodeError as exc:
+        raise CliError(f"'{path}' is not a UTF-8 text file (byte {exc.start}): not an identification.csv") from None
+    except OSError as exc:
+        raise CliError(f"cannot read '{path}': {exc.strerror or exc}") from None
+    header = [name.strip() for name in lines[0].split(",")] if lines else []
     needed = ("t", "excitation", "u_applied")
     if any(name not in header for name in needed) or not any(h.startswith("y") for h in header):
         raise CliError(f"'{path}': expected columns t,excitation,u_applied,y1..yp, got {','.join(header)}")
-    table = np.atleast_2d(np.loadtxt(path, delimiter=",", skiprows=1))
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        fields = line.split(",")
+        if len(fields) != len(header):
+            raise CliError(f"'{path}' line {number}: {len(fields)} columns where the header has {len(header)}")
+        try:
+            row = [float(field) for field in fields]
+        except ValueError:
+            shown = " ".join(line.split())[:80]
+            raise CliError(f"'{path}' line {number}: not a row of numbers: {shown!r}") from None
+        if not all(math.isfinite(v) for v in row):
+            raise CliError(f"'{path}' line {number}: a value is not finite: {' '.join(line.split())[:80]!r}")
+        rows.append(row)
+    if not rows:
+        raise CliError(f"'{path}' has a header but no data rows")
+    table = np.asarray(rows, dtype=float)
     col = {name: j for j, name in enumerate(header)}
     ys = [col[h] for h in header if h.startswith("y")]
     t = table[:, col["t"]]
     ts = float(t[1] - t[0]) if len(t) > 1 else 0.01
-    return table[:, col["excitation"]], table[:, col["u_applied"]], table[:, ys], ts, None
+    if not ts > 0.0:
+        raise CliError(f"'{path}': column t does not increase (t = {t[0]:g}, then {t[1]:g}): no sample time")
+    notes = {"warning": None, "truncation": None}
+    return table[:, col["excitation"]], table[:, col["u_applied"]], table[:, ys], ts, None, notes
 
 
 def _is_bag(path: str) -> bool:
@@ -202,10 +246,13 @@ def main(args) -> int:
     from ...core.identification import (IdentificationError, cl_moesp, match_eigenvalues, po_moesp, vaf,
                                         windowed_simulation)
     from ._common import check_number, check_output, write_json
+    from ._plot_output import check_plot_output
 
-    check_output(args.out, "--out")                  # every output path before the work
-    check_output(args.plot, "--plot")
-    check_output(args.json, "--json")
+    inputs = (args.bag,)                             # every output path (and the plot's format) before the work
+    check_output(args.out, "--out", inputs=inputs)
+    check_output(args.plot, "--plot", inputs=inputs)
+    check_plot_output(args.plot, "--plot")
+    check_output(args.json, "--json", inputs=inputs)
     check_number(args.order, "--order", 1, integer=True)
     check_number(args.block_rows, "--block-rows", 1, integer=True)
     check_number(args.horizon, "--horizon", 0.0, exclusive=True)
@@ -214,9 +261,11 @@ def main(args) -> int:
     if not os.path.exists(args.bag):
         raise CliError(f"'{args.bag}' does not exist")
     if _is_bag(args.bag):
-        r, u, y, ts, params = read_bag(args.bag)
+        r, u, y, ts, params, notes = read_bag(args.bag)
     else:
-        r, u, y, ts, params = read_csv(args.bag)
+        r, u, y, ts, params, notes = read_csv(args.bag)
+    if notes["warning"]:                             # as load_run: what the reader worked around
+        print(f"deadzone-es identify: warning: {notes['warning']}", file=sys.stderr)
     active = np.flatnonzero(r != 0.0)
     if active.size == 0:
         raise CliError(f"'{args.bag}': the excitation is zero throughout (excitation.kind: none?) — record with "
@@ -238,12 +287,6 @@ def main(args) -> int:
     vafs = vaf(y_val, y_sim) if len(y_val) > 1 else np.full(y.shape[1], np.nan)
     eig = model.eigenvalues
     true_model = _true_model(params, args.config, ts)
-
-    try:
-        with open(args.out, "w", encoding="utf-8") as handle:
-            handle.write(overlay_text(model, args.bag, ts))
-    except OSError as exc:
-        raise CliError(f"cannot write --out '{args.out}': {exc.strerror or exc}") from None
 
     shown = model.singular_values[:min(len(model.singular_values), 2 * args.order + 2)]
     print(f"{model.method}: {split} samples for identification ({model.columns} columns, k = {model.block_rows}), "
@@ -268,9 +311,25 @@ def main(args) -> int:
                                                 for v in sorted(eig, key=lambda v: -abs(v))))
     print("VAF on the held-out part: " + "  ".join(f"y{j + 1} {v:.3f} %" for j, v in enumerate(vafs))
           + f"   ({horizon * ts:g} s windows)")
+    sys.stdout.flush()                               # the results first: then the files
+    from ...io.atomic_file import replaced_atomically
+
+    try:
+        with replaced_atomically(args.out) as tmp, open(tmp, "w", encoding="utf-8") as handle:
+            handle.write(overlay_text(model, args.bag, ts))
+    except OSError as exc:
+        raise CliError(f"cannot write --out '{args.out}': {exc.strerror or exc}") from None
+    print(f"overlay: {args.out}", flush=True)
     if args.plot:
-        result["png"] = plot_identification(args.plot, model, y_val, y_sim, ts, true_model)
+        result["png"] = args.plot
+    write_json(args.json, result)                    # the results before the optional figure
+    if args.plot:
+        try:
+            plot_identification(args.plot, model, y_val, y_sim, ts, true_model)
+        except OSError as exc:
+            raise CliError(f"cannot write --plot '{args.plot}': {exc.strerror or exc}") from None
         print(f"plot: {args.plot}")
-    print(f"overlay: {args.out}")
-    write_json(args.json, result)
+    if notes["truncation"]:                          # as summarize: the readable prefix is used, exit 1
+        print(f"deadzone-es identify: warning: {notes['truncation']}", file=sys.stderr)
+        return 1
     return 0

@@ -11,6 +11,7 @@ import sys
 from ...io.plotting import plot_run
 from ..errors import CliError
 from ._common import add_namespace_argument, check_output, load_run
+from ._plot_output import check_plot_output
 
 HELP = "draw Fig 4.5-style panels from a bag"
 
@@ -23,6 +24,7 @@ def add_arguments(parser) -> None:
 
 def main(args) -> int:
     check_output(args.out, "--out", inputs=(args.bag,))      # before the bag is read: one line, exit 2
+    check_plot_output(args.out, "--out")
     run = load_run(args.bag, "plot", namespace=args.namespace)
     out = args.out or os.path.normpath(str(run.bag)).removesuffix(".mcap") + ".png"
     check_output(out, "--out", inputs=(args.bag, str(run.bag)))

@@ -8,6 +8,7 @@ final δ̂, final J, time until δ̂ stays within ±0.1 of δ).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 
@@ -60,10 +61,34 @@ def study_values(param: str, text: str | None, cost_window: int) -> list[float]:
         raise CliError(f"--values: {bad[0]:g} is not a finite number" + ("" if not math.isfinite(bad[0])
                                                                         else " >= 0") + f" for {param}")
     if param == "L":
-        return [v * cost_window for v in values]
-    if param == "a":
-        return [v * THESIS_AMPLITUDE for v in values]
-    return values
+        scaled = [v * cost_window for v in values]
+    elif param == "a":
+        scaled = [v * THESIS_AMPLITUDE for v in values]
+    else:
+        scaled = values
+    for typed, value in zip(values, scaled):          # the parameter's range, as for --K X
+        check_parameter_value(param, value, typed)
+    return scaled
+
+
+def study_value(name: str, value: float):
+    """The value a study sets parameter ``name`` to (phase and period are whole samples)."""
+    return int(round(value)) if name in ("extremum_seeker.phase", "extremum_seeker.period") else float(value)
+
+
+def check_parameter_value(param: str, value: float, typed: float | None = None) -> None:
+    """One line (CliError) unless ``value`` is in the range of PARAM's parameter (the check a
+    single value, e.g. ``--K``, gets); ``typed``: the --values entry it came from."""
+    from ...core.errors import ConfigError
+    from ...core.parameters import SPECS, check_value
+    from ..errors import CliError
+
+    name = STUDIES[param][0]
+    try:
+        check_value(SPECS[name], study_value(name, value))
+    except (ConfigError, OverflowError) as exc:
+        shown = f"{typed:g}" if typed is not None else f"{value:g}"
+        raise CliError(f"--values: {shown} for {param}: {exc}") from None
 
 
 def base_config(args):
@@ -99,6 +124,13 @@ def run_study(config, param: str, values: list[float]) -> dict:
     name, batched, _, _ = STUDIES[param]
     curves, rows = [], []
     if batched is not None:
+        from ..errors import CliError
+
+        for v in values:                # every row as a single run would be checked (cross-checks too)
+            try:
+                config.with_overrides(**{name: float(v)})
+            except ConfigError as exc:
+                raise CliError(f"--values: {v:g} for {param}: {exc}") from None
         result = simulate_batch(config, **{batched: np.asarray(values, float)})
         true = np.asarray(values, float) if param == "true_dead_zone" else config.plant.true_dead_zone
         series = [{k: result[k][i] for k in ("cost", "theta", "delta_hat", "gradient")} for i in range(len(values))]
@@ -107,7 +139,7 @@ def run_study(config, param: str, values: list[float]) -> dict:
     else:
         results = []
         for v in values:
-            value = int(round(v)) if name in ("extremum_seeker.phase", "extremum_seeker.period") else float(v)
+            value = study_value(name, v)
             try:
                 single = simulate(config.with_overrides(**{name: value}))
             except ConfigError as exc:
@@ -152,8 +184,10 @@ def plot_study(study: dict, path: str, title: str, es_start: float | None, true_
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -169,6 +203,7 @@ def markdown_table(study: dict) -> str:
 
 
 def main(args) -> int:
+    from ..errors import CliError
     from ._common import check_output
 
     check_output(args.out, "--out", directory=True)    # before the study runs: one line, exit 2
@@ -179,14 +214,36 @@ def main(args) -> int:
     title = (f"{args.model}: {args.param} study, estimator {config.seeker.estimator}, "
              f"K = {config.seeker.gain:g}, L = {config.seeker.period}, φ = {config.seeker.phase}, "
              f"a = {config.seeker.amplitude:g}")
-    png = plot_study(study, os.path.join(args.out, "study.png"), title, es_start, config.plant.true_dead_zone)
+    if not study["curves"]:
+        refused = " ".join(str(study["rows"][0]["refused"]).split())
+        raise CliError(f"--values: every value of {args.param} was refused, nothing to study; "
+                       f"{study['rows'][0]['value']:g}: {refused}")
     table = markdown_table(study)
-    with open(os.path.join(args.out, "study.md"), "w", encoding="utf-8") as handle:
-        handle.write(f"{title}\n\n{table}")
+    print(table, end="", flush=True)                 # the result first: then the files
+    png = os.path.join(args.out, "study.png")
     summary = {k: v for k, v in study.items() if k != "curves"}
     summary.update({"model": args.model, "estimator": config.seeker.estimator, "png": png,
                     "es_start_s": es_start, "t_end_s": config.t_end})
-    with open(os.path.join(args.out, "study.json"), "w", encoding="utf-8") as handle:
-        json.dump(summary, handle, indent=1)
-    print(table, end="")
+    with _writing(os.path.join(args.out, "study.md")) as path:
+        with open(path, "w", encoding="utf-8") as handle:
+            handle.write(f"{title}\n\n{table}")
+    with _writing(os.path.join(args.out, "study.json")) as path:
+        with open(path, "w", encoding="utf-8") as handle:
+            json.dump(summary, handle, indent=1)
+    with _writing(png) as path:
+        plot_study(study, path, title, es_start, config.plant.true_dead_zone)
     return 0
+
+
+@contextlib.contextmanager
+def _writing(path: str):
+    """Write ``path`` complete or not at all (a temporary beside it, renamed); a failed write
+    (disk full, file size limit …) is one line (CliError)."""
+    from ...io.atomic_file import replaced_atomically
+    from ..errors import CliError
+
+    try:
+        with replaced_atomically(path) as tmp:
+            yield tmp
+    except OSError as exc:
+        raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None

@@ -15,7 +15,7 @@ from typing import Any, Iterable, Iterator
 
 import yaml
 
-from ..cdr import cdr_float64
+from ..cdr import CdrError, cdr_float64
 from .errors import BagError
 from .layout import RECORDING_METADATA_NAME, RUN_METADATA_NAME
 from .qos import parse_qos_profiles
@@ -44,9 +44,25 @@ class BagMessage:
     sequence: int
     data: bytes
     _decoder: Any = field(default=None, repr=False)
+    _bag: Any = field(default=None, repr=False)       # the bag's path, for error messages
 
     def decode(self) -> Any:
-        return self._decoder(self.data)
+        """The message object; :class:`BagError` naming the bag and topic if the data does not
+        decode as the channel's schema."""
+        try:
+            return self._decoder(self.data)
+        except Exception as exc:  # noqa: BLE001 - any decoding failure means "this message is corrupt"
+            raise BagError(f"bag '{self._bag}': a {self.type or 'message'} on {self.topic} cannot be decoded "
+                           f"({type(exc).__name__}: {' '.join(str(exc).split())})") from None
+
+    def float64(self) -> float:
+        """``data`` of a std_msgs/msg/Float64 message (:func:`cdr_float64`); :class:`BagError`
+        naming the bag and topic for a payload that is not one."""
+        try:
+            return cdr_float64(self.data)
+        except CdrError as exc:
+            raise BagError(f"bag '{self._bag}': a message on {self.topic} is not a std_msgs/msg/Float64 "
+                           f"({exc})") from None
 
 
 @dataclass
@@ -92,9 +108,9 @@ class BagReader:
         if meta.is_file():
             try:
                 document = yaml.safe_load(meta.read_text(encoding="utf-8"))
-                self.metadata = document["rosbag2_bagfile_information"]
+                self.metadata = _bagfile_information(document)
                 files = self.metadata["relative_file_paths"]
-            except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+            except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
                 found = sorted(self.path.glob("*.mcap"))
                 reason = " ".join(str(exc).split())
                 if len(found) != 1:
@@ -164,7 +180,7 @@ class BagReader:
                 schema = self._schemas.get(channel.schema_id)
                 yield BagMessage(channel.topic, schema.name if schema else "", record.log_time,
                                  record.publish_time, record.sequence, record.data,
-                                 self._decoder(channel))
+                                 self._decoder(channel), self.path)
             elif isinstance(record, Schema):
                 self._schemas[record.id] = record
             elif isinstance(record, Channel):
@@ -218,13 +234,51 @@ class BagReader:
         record = self.metadata_record(RUN_METADATA_NAME)
         if record is None:
             return None
-        return {key: _json_or_text(value) for key, value in record.items()}
+        run = {key: _json_or_text(value) for key, value in record.items()}
+        for key, kinds, expected in _RUN_FIELDS:
+            value = run.get(key)
+            if value is not None and not isinstance(value, kinds):
+                raise BagError(f"bag '{self.path}': the '{RUN_METADATA_NAME}' record's '{key}' must be "
+                               f"{expected}, got {_shown(value)}")
+        return run
 
     def recording_metadata(self) -> dict | None:
         record = self.metadata_record(RECORDING_METADATA_NAME)
         if record is None:
             return None
         return {key: _json_or_text(value) for key, value in record.items()}
+
+
+#: (field, accepted types, description) of the ``deadzone_es_ros.run`` record's fields that the
+#: verbs read; a field may be absent or null.
+_RUN_FIELDS = (
+    ("parameters", dict, "a map of parameter names to values"),
+    ("namespace", str, "a ROS namespace (a string)"),
+    ("mode", str, "a string"),
+    ("model", str, "a string"),
+)
+
+
+def _shown(value: Any) -> str:
+    text = " ".join(repr(value).split())
+    return f"{type(value).__name__} {text if len(text) <= 60 else text[:57] + '...'}"
+
+
+def _bagfile_information(document: Any) -> dict:
+    """The ``rosbag2_bagfile_information`` map of a parsed metadata.yaml, its fields the reader
+    uses type-checked (ValueError/KeyError naming the field otherwise)."""
+    if not isinstance(document, dict):
+        raise ValueError(f"expected a map, got {_shown(document)}")
+    info = document["rosbag2_bagfile_information"]
+    if not isinstance(info, dict):
+        raise ValueError(f"rosbag2_bagfile_information: expected a map, got {_shown(info)}")
+    files = info["relative_file_paths"]
+    if not isinstance(files, list) or not all(isinstance(name, str) and name for name in files):
+        raise ValueError(f"relative_file_paths: expected a list of file names, got {_shown(files)}")
+    storage = info.get("storage_identifier")
+    if storage is not None and not isinstance(storage, str):
+        raise ValueError(f"storage_identifier: expected a string, got {_shown(storage)}")
+    return info
 
 
 def _unreadable_reason(exc: Exception) -> str:
@@ -250,7 +304,7 @@ def read_float_series(reader: BagReader, topics: Iterable[str]) -> dict[str, lis
     wanted = list(topics)
     series: dict[str, list[float]] = {topic: [] for topic in wanted}
     for message in reader.messages(wanted):
-        series[message.topic].append(cdr_float64(message.data))
+        series[message.topic].append(message.float64())
     return series
 
 
