@@ -333,14 +333,18 @@ def test_sigkill_of_the_recorder_leaves_the_flushed_prefix_readable(tmp_path):
 @pytest.mark.parametrize("recorded_run", ["recorder process"], indirect=True)    # one bag is enough
 def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(recorded_run, tmp_path):
     """``replay --plant-outputs-only`` in place of the plant: the live seeker turns the recorded θ
-    into exactly the recorded δ, the live controller answers the recorded measurements."""
+    into exactly the recorded δ, the live controller answers the recorded measurements (in real
+    time the newest it holds: one that waited behind another is taken into its estimate and
+    counted as ``backlog_skipped``, as after a stall; replayed stamps are old, so any queue counts)."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Float64
 
+    from deadzone_es_ros.ros.environment import REPORT_DIR_ENV
+
     bag, result, overrides = recorded_run
-    env = ros_env(LIVE_DOMAIN)
+    env = {**ros_env(LIVE_DOMAIN), REPORT_DIR_ENV: str(tmp_path)}       # <node>.report.json at exit
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=LIVE_DOMAIN, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("live_listener", context=context)
@@ -378,10 +382,14 @@ def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(reco
             assert time.monotonic() < deadline + T_END, "replay did not finish"
             executor.spin_once(timeout_sec=0.05)
         assert player.returncode == 0, player.stderr.read()
-        # the answers to the last replayed samples: wait for them, however slow the machine
-        while len(got["/delta"]) < steps + 1 or len(got["/u"]) < steps:
+        # the answers to the last replayed samples: wait for them, however slow the machine (every
+        # δ; u until none has come for a second: the controller may have taken some unanswered)
+        last_u, quiet_since = -1, time.monotonic()
+        while len(got["/delta"]) < steps + 1 or time.monotonic() - quiet_since < 1.0:
             assert time.monotonic() < deadline + T_END, f"live nodes answered {len(got['/u'])} u, {len(got['/delta'])} δ"
             executor.spin_once(timeout_sec=0.05)
+            if len(got["/u"]) != last_u:
+                last_u, quiet_since = len(got["/u"]), time.monotonic()
     finally:
         for proc in live:
             if proc.poll() is None:
@@ -394,9 +402,11 @@ def test_replayed_plant_outputs_drive_a_live_controller_and_extremum_seeker(reco
     assert codes == [0, 0], logs
     recorded_delta = [m.decode().data for m in BagReader(bag).messages(["/delta"])]
     assert got["/delta"] == recorded_delta[:len(got["/delta"])] and len(got["/delta"]) == steps + 1
-    # real-time controller: u(0) once it holds δ(0), then one u per replayed measurement (δ(0)
-    # reaching it only after measurement(0) would leave that one unanswered)
-    assert steps <= len(got["/u"]) <= steps + 1 and np.all(np.isfinite(got["/u"]))
+    # real-time controller: u(0) once it holds δ(0), then one u per replayed measurement or the
+    # measurement taken unanswered behind it (δ(0) reaching it only after measurement(0) would
+    # leave that one unanswered)
+    skipped = json.loads((tmp_path / "controller.report.json").read_text())["backlog_skipped"]
+    assert steps <= len(got["/u"]) + skipped <= steps + 1 and np.all(np.isfinite(got["/u"]))
 
 
 @pytest.mark.parametrize("value", ["30", "-1", "'ten'"])

@@ -58,7 +58,9 @@ class ControllerNode(Node):
         self.u_last = np.zeros(1)        # the u command fed to the filter's update
         # real time: a measurement older than half a period when it is handled (stamped by the
         # plant at its deadline) may have a backlog behind it (this process was stalled): the
-        # queued ones are taken first, each updating the estimate, and only the newest is answered
+        # queued ones are taken first, each updating the estimate, and only the newest is answered.
+        # The stamp only decides whether to look (a clock offset between hosts, or a replay's old
+        # stamps, makes it look more or less often); what is answered is the newest held.
         self._stale_after_ns = int(round(config.sample_time * 1e9)) // 2
         self._catching_up = False
         self.backlog_skipped = 0         # measurements taken in a catch-up and not answered
