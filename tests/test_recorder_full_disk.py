@@ -48,6 +48,22 @@ def test_a_full_disk_stops_the_recorder_at_once_and_the_graph_goes_on(small_disk
     assert sum(info.count for info in reader.topics().values()) > 0 and reader.truncation is not None
 
 
+
+def test_run_on_a_full_disk_says_its_summary_covers_the_recorded_steps_only(small_disk, tmp_path):
+    """``deadzone-es run --record`` reads its summary from the bag: when the recording stopped
+    early, the summary says so (stopped_reason) instead of passing for the whole run."""
+    import json
+    import sys
+
+    bag = small_disk / "bag"
+    done = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "run", "--t-end", "40", "--record", str(bag),
+                           "--json", str(tmp_path / "r.json"), "--log-dir", str(tmp_path / "logs")],
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
+    summary = json.loads((tmp_path / "r.json").read_text())
+    assert summary["steps"] < 4000 and summary["exit_codes"]["recorder"] == 1
+    assert summary["stopped_reason"].startswith("the recording ended early"), summary["stopped_reason"]
+
 CLOSE_ON_A_FULL_DISK = r"""
 import json, os, resource, sys
 import rclpy

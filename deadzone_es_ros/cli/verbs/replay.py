@@ -12,7 +12,6 @@ bag: one line says so, the readable prefix is played, exit status 1.
 
 from __future__ import annotations
 
-import math
 
 
 import sys
@@ -166,9 +165,14 @@ def _sleep_until(target: float, context) -> bool:
         time.sleep(min(remaining, 0.05))
 
 
+#: Playback speed factors accepted: a thousand times slower to a thousand times faster (a rate
+#: of 1e-300 was accepted and never ended).
+MIN_RATE, MAX_RATE = 1e-3, 1e3
+
+
 def main(args) -> int:
-    if not (args.rate > 0 and math.isfinite(args.rate)):         # NaN fails both
-        raise CliError(f"--rate must be a finite number > 0, got {args.rate:g}")
+    if not (MIN_RATE <= args.rate <= MAX_RATE):                   # NaN fails both
+        raise CliError(f"--rate must be a number in [{MIN_RATE:g}, {MAX_RATE:g}], got {args.rate:g}")
     check_number(args.start_offset, "--start-offset", 0.0)
     check_number(args.wait_timeout, "--wait-timeout", 0.0)
     check_number(args.wait_for_subscribers, "--wait-for-subscribers", 0, integer=True)

@@ -311,6 +311,8 @@ def _main(args, interrupts: _Interrupts) -> int:
         stopped = "tilt limit exceeded (plant exit status 3)"
     elif reason not in ("done",):
         stopped = reason
+    elif note:                  # the graph ran on, the recording did not (a full disk): say what this covers
+        stopped = f"the recording ended early{note}: this summary covers its {steps} steps"
     # 3 is the plant's tilt stop (composed, the whole container's status)
     failed = {n: c for n, c in result.exit_codes.items()
               if c not in (0, None) and not (c == 3 and (n == "plant" or graph.compose))}
