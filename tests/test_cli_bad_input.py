@@ -32,6 +32,7 @@ def _one_line_exit_2(proc, *words):
     (("run", "--t-end", "1", "--record", FIXTURE), ("--record", "already exists")),
     (("replay", FIXTURE, "--rate", "nan"), ("--rate",)),
     (("replay", FIXTURE, "--rate", "1e-300"), ("--rate", "[0.001, 1000]")),       # it never ended
+    (("params", "--node", "a: b"), ("--node", "not a node name")),                # it printed a file that does not parse
     (("bench", "restart", "--repeats", "0"), ("--repeats",)),
     (("bench", "restart", "--nodes", "plant,bogus"), ("--nodes", "bogus")),
     (("bench", "restart", "--json", "/proc/no/such/dir/r.json"), ("--json",)),
