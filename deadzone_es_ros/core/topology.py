@@ -111,13 +111,18 @@ def normalize_namespace(namespace: str) -> str:
         raise ValueError(f"namespace {namespace!r} is not a string")
     parts = [p for p in (namespace or "").split("/") if p]
     for part in parts:
-        if not _NAME_TOKEN.fullmatch(part):
+        if not is_name_token(part):
             raise ValueError(f"namespace '{namespace}': '{part}' is not a valid ROS name "
                              "(letters, digits and _, not starting with a digit)")
     return "/" + "/".join(parts)
 
 
 _NAME_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def is_name_token(token: str) -> bool:
+    """Whether ``token`` is one part of a ROS name: letters, digits and ``_``, not starting with a digit."""
+    return bool(_NAME_TOKEN.fullmatch(token))
 
 
 def resolve(name: str, namespace: str = "/") -> str:

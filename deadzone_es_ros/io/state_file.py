@@ -8,6 +8,7 @@ import os
 import time
 
 from ..core.errors import ConfigError
+from .atomic_file import replaced_atomically
 
 
 class StateFileError(ConfigError):
@@ -30,12 +31,10 @@ def read_delta_hat(path: str) -> float | None:
 
 def write_delta_hat(path: str, delta_hat: float) -> None:
     """Replace ``path`` with ``{"delta_hat": …, "time": …}`` (a crash leaves the old file or the new)."""
-    tmp = f"{path}.tmp"
     try:
         directory = os.path.dirname(os.path.abspath(path))
         os.makedirs(directory, exist_ok=True)
-        with open(tmp, "w", encoding="utf-8") as handle:
+        with replaced_atomically(path) as tmp, open(tmp, "w", encoding="utf-8") as handle:
             json.dump({"delta_hat": float(delta_hat), "time": time.time()}, handle)
-        os.replace(tmp, path)
     except OSError as exc:
         raise StateFileError(f"cannot write state file '{path}': {exc.strerror or exc}") from None

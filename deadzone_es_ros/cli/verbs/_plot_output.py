@@ -29,20 +29,21 @@ def plot_format(path: str) -> str:
     return str(matplotlib.rcParams["savefig.format"]).lower()
 
 
-def check_plot_output(path: str | None, what: str) -> None:
-    """One line (CliError) unless ``path`` (None: not given) names a format matplotlib writes
-    and a file that can be created (:func:`._common.check_output`)."""
+def check_plot_output(path: str | None, what: str, inputs: tuple = ()) -> None:
+    """One line (CliError) unless ``path`` (None: not given) is a file that can be created and
+    does not overwrite one of ``inputs`` (:func:`._common.check_output`), in a format matplotlib
+    writes."""
     if not path:
         return
     from ..errors import CliError
     from ._common import check_output
 
+    check_output(path, what, inputs=inputs)
     fmt = plot_format(path)
     formats = supported_plot_formats()
     if fmt not in formats:
         raise CliError(f"{what} '{path}': format '{fmt}' is not supported (give a file name ending in "
                        f"{', '.join('.' + name for name in sorted(formats))})")
-    check_output(path, what)
 
 
 __all__ = ["check_plot_output", "plot_format", "supported_plot_formats"]

@@ -250,8 +250,7 @@ def main(args) -> int:
 
     inputs = (args.bag,)                             # every output path (and the plot's format) before the work
     check_output(args.out, "--out", inputs=inputs)
-    check_output(args.plot, "--plot", inputs=inputs)
-    check_plot_output(args.plot, "--plot")
+    check_plot_output(args.plot, "--plot", inputs=inputs)
     check_output(args.json, "--json", inputs=inputs)
     check_number(args.order, "--order", 1, integer=True)
     check_number(args.block_rows, "--block-rows", 1, integer=True)

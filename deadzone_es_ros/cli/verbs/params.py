@@ -9,11 +9,11 @@ def node_pattern(value: str) -> str:
     """``--node``'s type: a node name a parameter file's block can carry (``/**``, ``plant``,
     ``/robot1/controller``, ``/**/plant``); anything else is one line (argparse)."""
     import argparse
-    import re
+
+    from ...core.topology import is_name_token
 
     tokens = [token for token in value.split("/") if token]
-    if not tokens or not all(token in ("*", "**") or re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", token)
-                             for token in tokens):
+    if not tokens or not all(token in ("*", "**") or is_name_token(token) for token in tokens):
         raise argparse.ArgumentTypeError(f"'{value}' is not a node name or pattern (e.g. /**, plant, /**/plant)")
     return value
 

@@ -23,8 +23,7 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    check_output(args.out, "--out", inputs=(args.bag,))      # before the bag is read: one line, exit 2
-    check_plot_output(args.out, "--out")
+    check_plot_output(args.out, "--out", inputs=(args.bag,))    # before the bag is read: one line, exit 2
     run = load_run(args.bag, "plot", namespace=args.namespace)
     out = args.out or os.path.normpath(str(run.bag)).removesuffix(".mcap") + ".png"
     check_output(out, "--out", inputs=(args.bag, str(run.bag)))

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from ..atomic_file import replaced_atomically
 from .errors import BagError
 from .layout import (METADATA_VERSION, ROS_DISTRO, ROSBAG2_METADATA_NAME, RUN_METADATA_NAME, dump_yaml,
                      mcap_file_name)
@@ -198,10 +199,9 @@ class BagWriter:
                     pass
                 raise BagError(f"closing bag '{self.path}' failed: {exc.strerror or exc}") from None
             self.closed = True
-        tmp = self.path / "metadata.yaml.tmp"
         try:
-            tmp.write_text(dump_yaml({"rosbag2_bagfile_information": info}), encoding="utf-8")
-            tmp.replace(self.path / "metadata.yaml")
+            with replaced_atomically(str(self.path / "metadata.yaml")) as tmp:
+                Path(tmp).write_text(dump_yaml({"rosbag2_bagfile_information": info}), encoding="utf-8")
         except OSError as exc:
             raise BagError(f"writing '{self.path / 'metadata.yaml'}' failed: {exc.strerror or exc}") from None
         return info
