@@ -13,6 +13,17 @@ import os
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
 
+
+def _worker_domain(base: str, worker: str) -> str:
+    """pytest-xdist worker ``gwN`` runs on domain base + N (wrapped into 1..101): two workers
+    never see each other's nodes."""
+    index = int(worker[2:]) if worker.startswith("gw") and worker[2:].isdigit() else 0
+    return str(1 + (int(base) - 1 + index) % 101)
+
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ["ROS_DOMAIN_ID"] = _worker_domain(os.environ["ROS_DOMAIN_ID"], os.environ["PYTEST_XDIST_WORKER"])
+
 import pytest  # noqa: E402
 
 from tests.paths import CLMOESP, PHYSICAL, ROOT  # noqa: E402,F401
@@ -83,8 +94,13 @@ def pytest_runtest_makereport(item, call):
 
 
 def pytest_collection_modifyitems(items):
-    """Safety net: a test that uses a graph fixture is a graph test even if its marker was forgotten."""
+    """Safety net: a test that uses a graph fixture is a graph test even if its marker was forgotten.
+    Under pytest-xdist (``--dist loadgroup``) every graph test is in one group, so one worker runs
+    them one after another (one graph at a time, as on a single runner) while the others take the
+    tests that start no node."""
     for item in items:
         if {"graph", "module_graph"} & set(getattr(item, "fixturenames", ())):
             if item.get_closest_marker("graph") is None:
                 item.add_marker(pytest.mark.graph)
+        if item.get_closest_marker("graph") is not None:
+            item.add_marker(pytest.mark.xdist_group("graph"))
