@@ -15,10 +15,11 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
 
 
 def _worker_domain(base: str, worker: str) -> str:
-    """pytest-xdist worker ``gwN`` runs on domain base + N (wrapped into 1..101): two workers
-    never see each other's nodes."""
+    """pytest-xdist worker ``gw0`` runs on the run's domain, ``gwN`` (1 ≤ N ≤ 11) on base + 10 + N
+    (wrapped into 1..101). The graph tests' own processes use base + 22 … 72 (``ros_domain``) on
+    whichever worker runs the graph group, so no two workers ever share a domain."""
     index = int(worker[2:]) if worker.startswith("gw") and worker[2:].isdigit() else 0
-    return str(1 + (int(base) - 1 + index) % 101)
+    return str(1 + (int(base) - 1 + (10 + index if index else 0)) % 101)
 
 
 if os.environ.get("PYTEST_XDIST_WORKER"):
