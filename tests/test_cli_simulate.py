@@ -4,21 +4,17 @@ Short runs (the thesis's own 1000 s numbers are checked in test_thesis_reproduct
 
 import json
 import re
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
+from .cli import cli
 from .paths import PHYSICAL, ROOT
 
 
 def _simulate(tmp_path, *args):
     out = tmp_path / "out"
     summary = tmp_path / "summary.json"
-    proc = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "simulate", "--config", PHYSICAL,
-                           "--out", str(out), "--json", str(summary), *args],
-                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    proc = cli("simulate", "--config", PHYSICAL, "--out", str(out), "--json", str(summary), *args, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     return out, json.loads(summary.read_text())
 

@@ -1,13 +1,11 @@
 """Configuration: one source, validated, with messages that name the parameter."""
 
-import subprocess
-import sys
-
 import pytest
 
 from deadzone_es_ros.core.errors import ConfigError
 from deadzone_es_ros.io.parameter_files import load_config, load_parameter_files, parse_parameter_yaml
 
+from .cli import cli
 from .paths import CLMOESP, PHYSICAL, ROOT
 
 
@@ -82,16 +80,14 @@ def test_yaml_1_1_booleans_are_not_mistaken_for_strings():
     (["--K", "nan"], "extremum_seeker.gain"),
 ])
 def test_cli_reports_bad_values_in_one_line_without_traceback(args, name):
-    proc = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "simulate", "--config", PHYSICAL] + args,
-                          capture_output=True, text=True, cwd=ROOT, timeout=60)
+    proc = cli("simulate", "--config", PHYSICAL, *args, cwd=ROOT)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert f"'{name}'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_cli_reports_a_missing_config_file_clearly(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", "simulate", "--config",
-                           str(tmp_path / "nope.yaml")], capture_output=True, text=True, timeout=60)
+    proc = cli("simulate", "--config", str(tmp_path / "nope.yaml"))
     assert proc.returncode == 2 and "cannot read configuration" in proc.stderr and "Traceback" not in proc.stderr
 
 

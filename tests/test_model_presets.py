@@ -15,6 +15,7 @@ from deadzone_es_ros.core.config import build_config
 from deadzone_es_ros.core.models import MODELS, model_presets
 from deadzone_es_ros.core.parameters import SPECS
 from deadzone_es_ros.io.parameter_files import load_config
+from tests.cli import cli
 from tests.paths import CLMOESP, PHYSICAL, ros_domain
 
 #: 30 s with the ES on from 5 s: K = 1 and K = 3 give different δ̂ within the run, and the
@@ -50,9 +51,8 @@ def test_every_way_of_choosing_clmoesp_builds_the_same_experiment():
     assert reference["tilt_limit"] == 10.0 and reference["extremum_seeker.gain"] == 1.0
 
 
-def _cli(*arguments, timeout=300):
-    return subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", *arguments], capture_output=True,
-                          text=True, timeout=timeout)
+def _cli(*arguments):
+    return cli(*arguments)
 
 
 @pytest.mark.parametrize("choice", [["--model", "clmoesp"], ["--config", CLMOESP],
