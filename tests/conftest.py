@@ -103,5 +103,7 @@ def pytest_collection_modifyitems(items):
         if {"graph", "module_graph"} & set(getattr(item, "fixturenames", ())):
             if item.get_closest_marker("graph") is None:
                 item.add_marker(pytest.mark.graph)
-        if item.get_closest_marker("graph") is not None:
+        # the README's and docs/' command blocks (pytest-codeblocks) run in file order on one
+        # worker: a block may use what an earlier block of its page wrote (a bag, a model file)
+        if item.get_closest_marker("graph") is not None or item.path.suffix == ".md":
             item.add_marker(pytest.mark.xdist_group("graph"))
