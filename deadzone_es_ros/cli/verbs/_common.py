@@ -20,23 +20,59 @@ OVERRIDE_FLAGS = {
 }
 
 
-def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
+def add_override_arguments(parser: argparse.ArgumentParser, what: str = "overlay") -> None:
+    """``--config`` (repeated), the override flags of :data:`OVERRIDE_FLAGS` and ``--set``; the
+    precedence (:func:`raw_parameters`): the files in order, later ones winning, then ``--set``,
+    then the flags. ``run``, ``simulate`` and ``params`` resolve the same map."""
     parser.add_argument("--config", action="append", default=[], metavar="FILE",
-                        help="ROS 2 parameter file; repeat to overlay (later files win); without one, "
+                        help=f"ROS 2 parameter file; repeat to {what} (later files win); without one, "
                              "every parameter has its default (deadzone-es params)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME:=VALUE", type=set_argument,
+                        dest="set_parameters",
+                        help="set one parameter (YAML value, as ros2's -p: --set simulation.t_end:=400.0); "
+                             "repeat for more; beats every --config, the flags below beat it")
     parser.add_argument("--model", choices=tuple(MODELS), help="override 'plant.model'")
     parser.add_argument("--t-end", type=float, metavar="S", help="run length [s]")
     parser.add_argument("--es-start", type=float, metavar="S",
                         help="ES on at this time [s]; -1 keeps delta_hat fixed at --delta-hat0")
     parser.add_argument("--delta-hat0", type=float, metavar="X", help="initial delta_hat")
     parser.add_argument("--K", type=float, metavar="X", help="integrator gain K")
+
+
+def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
+    add_override_arguments(parser)
     parser.add_argument("--json", metavar="FILE", help="write the JSON summary here")
 
 
+def set_argument(text: str) -> tuple[str, object]:
+    """``--set``'s type: ``NAME:=VALUE`` (ros2's ``-p`` syntax; ``NAME=VALUE`` also) with VALUE
+    read as YAML, as rcl reads ``-p`` (``400.0`` a double, ``3`` an integer, ``secant`` a string)."""
+    import yaml
+
+    name, sep, value = text.partition(":=")
+    if not sep:
+        name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"'{text}' is not NAME:=VALUE (e.g. simulation.t_end:=400.0)")
+    try:
+        parsed = yaml.safe_load(value) if value.strip() else ""
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f"'{text}': the value is not valid YAML") from None
+    if parsed is None:
+        raise argparse.ArgumentTypeError(f"'{text}': the value is null; give one (e.g. {name}:=1.0)")
+    return name, parsed
+
+
 def overrides_from_args(args: argparse.Namespace) -> dict:
-    """Parameter overrides ({dotted name: value}) given on the command line."""
-    return {param: getattr(args, flag) for flag, param in OVERRIDE_FLAGS.items()
-            if getattr(args, flag, None) is not None}
+    """Parameter overrides ({dotted name: value}) given on the command line: ``--set`` in order,
+    then the flags (``--t-end`` beats ``--set simulation.t_end:=…``)."""
+    from ...core.parameters import canonical_names
+
+    overrides = canonical_names(dict(getattr(args, "set_parameters", None) or []))
+    overrides.update({param: getattr(args, flag) for flag, param in OVERRIDE_FLAGS.items()
+                      if getattr(args, flag, None) is not None})
+    return overrides
 
 
 def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
@@ -44,6 +80,7 @@ def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
 
 
 def raw_parameters(args: argparse.Namespace) -> dict:
+    """The files merged in order (later ones win), then the command line's overrides."""
     params = load_parameter_files(args.config)
     params.update(overrides_from_args(args))
     return params

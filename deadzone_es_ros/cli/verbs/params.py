@@ -1,8 +1,10 @@
-"""``deadzone-es params``: every parameter with its default and description, as a parameter file."""
+"""``deadzone-es params``: every parameter with its default and description, as a parameter file;
+with ``--config``/``--set``/flags, the values ``simulate`` and ``run`` resolve from them (one merged
+file for ``ros2 run … --params-file``: docs/parameters.md)."""
 
 from __future__ import annotations
 
-HELP = "print every parameter (defaults or a configuration's values) as a ROS 2 parameter file"
+HELP = "print every parameter (defaults, or the values of --config/--set/flags merged) as one ROS 2 parameter file"
 
 
 def node_pattern(value: str) -> str:
@@ -19,16 +21,20 @@ def node_pattern(value: str) -> str:
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--config", action="append", default=[], metavar="FILE",
-                        help="show the values of these parameter files (later files win) instead of the defaults")
+    from ._common import add_override_arguments
+
+    # the same files, --set and flags as run and simulate: the file printed is what their nodes get
+    add_override_arguments(parser, what="merge")
     parser.add_argument("--node", default="/**", metavar="NAME", type=node_pattern,
                         help="node name the file's block applies to (default: /** = every node)")
 
 
 def main(args) -> int:
     from ...core.config import build_config
-    from ...io.parameter_files import load_parameter_files, parameter_file_text
+    from ...io.parameter_files import parameter_file_text
+    from ._common import raw_parameters
 
-    values = build_config(load_parameter_files(args.config)).parameters if args.config else None
-    print(parameter_file_text(values, args.node), end="")
+    # every parameter resolved as simulate and run resolve it (files in order, --set, flags): one
+    # file a plain `ros2 run … --params-file` gets the same precedence from
+    print(parameter_file_text(build_config(raw_parameters(args)).parameters, args.node), end="")
     return 0

@@ -246,6 +246,20 @@ def _remove_empty_bag(path: str | None) -> None:
         shutil.rmtree(path, ignore_errors=True)
 
 
+def build_graph(args, metadata: dict | None = None):
+    """The (not yet started) :class:`~deadzone_es_ros.ros.orchestration.graph.Graph` of ``args``:
+    its nodes get one parameter file holding the map ``simulate`` resolves from the same
+    ``--config``, ``--set`` and flags (:meth:`Graph.node_parameters`)."""
+    from ...ros.orchestration.graph import Graph
+
+    # With a recorder the bag keeps the series and this process watches only what the
+    # progress line shows (every reader costs each publisher a delivery per message).
+    return Graph(args.config, overrides_from_args(args), mode=args.mode, record_bag=args.record,
+                 log_dir=args.log_dir, match_timeout=args.match_timeout, run_metadata=metadata,
+                 namespace=args.namespace, observe="progress" if args.record else "all",
+                 compose=args.compose, intra_process=args.compose and args.mode == "lockstep")
+
+
 def main(args) -> int:
     from ...ros.orchestration.processes import Terminated
 
@@ -256,7 +270,7 @@ def main(args) -> int:
 
 
 def _main(args, interrupts: _Interrupts) -> int:
-    from ...ros.orchestration.graph import Graph, GraphError
+    from ...ros.orchestration.graph import GraphError
     from ...ros.orchestration.processes import interruption_name
     from ...core.summary import run_summary
 
@@ -274,12 +288,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     print(f"deadzone-es run: {args.mode} graph, {config.plant.model} model, t_end = {config.t_end:g} s", file=sys.stderr)
     started = time.monotonic()
     try:
-        # With a recorder the bag keeps the series and this process watches only what the
-        # progress line shows (every reader costs each publisher a delivery per message).
-        graph = Graph(args.config, overrides, mode=args.mode, record_bag=args.record, log_dir=args.log_dir,
-                      match_timeout=args.match_timeout, run_metadata=metadata, namespace=args.namespace,
-                      observe="progress" if args.record else "all", compose=args.compose,
-                      intra_process=args.compose and args.mode == "lockstep")
+        graph = build_graph(args, metadata)
         graph.start()
     except GraphError as exc:
         _remove_empty_bag(args.record)               # a failed start leaves nothing behind

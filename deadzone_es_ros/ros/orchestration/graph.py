@@ -35,7 +35,8 @@ import numpy as np
 
 from ...core.config import build_config
 from ...core.topology import MODES, NODES, iter_edges, normalize_namespace, topics_for
-from ...io.parameter_files import load_parameter_files, yaml_value
+from ...io.atomic_file import replaced_atomically
+from ...io.parameter_files import load_parameter_files, parameter_file_text
 from ..environment import INTRA_PROCESS_FLAG, PARENT_PID_ENV, RECORDER_PROGRESS_FILE, REPORT_DIR_ENV
 from .observer import Observation, Observer
 from .processes import PIDS_FILE, ProcessSet, Terminated  # noqa: F401 - re-exported
@@ -55,6 +56,8 @@ CONTAINER = "graph_container"
 PROGRESS_TOPICS = ("/theta", "/delta_hat", "/cost")
 #: What the observer watches for each ``observe`` but ``all`` (every topic).
 OBSERVED_TOPICS = {"progress": PROGRESS_TOPICS, "steps": ("/theta",)}
+#: The one parameter file every node of a graph is started with (in the log directory).
+PARAMETER_FILE = "parameters.yaml"
 
 
 class GraphError(RuntimeError):
@@ -111,8 +114,9 @@ class GraphResult:
 class Graph:
     """The node graph as a context manager: start, wait for matching, run, stop.
 
-    ``overrides`` ({dotted name: value}) go to every node as ``-p name:=value`` (a node
-    ignores the ones it does not declare). ``nodes`` may be a subset (e.g. the seeker alone,
+    ``param_files`` and ``overrides`` ({dotted name: value}) are merged as ``simulate`` merges
+    them (later files win, overrides win over files) and given to every node as one resolved
+    parameter file (:meth:`parameter_file`; a node ignores the names it does not declare). ``nodes`` may be a subset (e.g. the seeker alone,
     fed by a test publisher). ``observers`` defaults to 1 (this observer) + 1 with a recorder.
     """
 
@@ -197,14 +201,25 @@ class Graph:
             with open(path, "w", encoding="utf-8") as fh:
                 json.dump(self.recorder_metadata(), fh, default=str)
             cmd += ["--record", self.record_bag, "--record-metadata", path]
-        cmd += ["--ros-args"] + self.namespace_arguments()
-        for path in self.param_files:
-            cmd += ["--params-file", path]
-        node_params = {"mode": self.mode, "observers": self.observers, "match_timeout": self.match_timeout,
-                       "observer_nodes": ",".join(self.observer_nodes())}
-        for name, value in {**self.overrides, **node_params}.items():
-            cmd += ["-p", f"{name}:={yaml_value(value)}"]
+        cmd += ["--ros-args"] + self.namespace_arguments() + ["--params-file", self.parameter_file()]
         return cmd
+
+    def node_parameters(self) -> dict[str, Any]:
+        """Every parameter the nodes get: the resolved map of the parameter files and overrides
+        (``self.config.parameters``, what ``simulate`` uses) with the graph's own settings
+        (mode, observers, match timeout, observer names)."""
+        return {**self.config.parameters, "mode": self.mode, "observers": self.observers,
+                "match_timeout": self.match_timeout, "observer_nodes": ",".join(self.observer_nodes())}
+
+    def parameter_file(self) -> str:
+        """``<log_dir>/parameters.yaml``: :meth:`node_parameters` in one ``/**`` parameter file,
+        the only parameter source of every node. Several ``--params-file`` and ``-p`` would not
+        do: with two or more files rcl lets a file beat a later ``-p`` (issue 21 item 1), so
+        ``run --config A --config B --t-end 40`` ran with B's t_end."""
+        path = os.path.join(self.log_dir, PARAMETER_FILE)
+        with replaced_atomically(path) as tmp, open(tmp, "w", encoding="utf-8") as handle:
+            handle.write(parameter_file_text(self.node_parameters()))
+        return path
 
     def observer_nodes(self) -> list[str]:
         """The observers every lockstep output waits for by name (so that a monitor started earlier
