@@ -109,3 +109,41 @@ def test_final_line_speed_ends_when_the_run_ends_not_after_the_stop():
     clock.now += 10.0
     progress.update(100.0, 1.0, 0.5, final=True)
     assert "x5.0 real time" in out.getvalue()
+
+
+def test_plain_progress_prints_a_line_at_least_every_30_s_of_wall_time():
+    """Issue 21 item 9: a run whose 10 % is a day still says where it is, off a terminal."""
+    out, clock = io.StringIO(), FakeClock()
+    progress = Progress(1e7, stream=out, tty=False, clock=clock)
+    for wall in range(0, 101):             # 100 s of wall time, polled every second, 1 s simulated each
+        clock.now = 100.0 + wall
+        progress.update(float(wall), 1.0, 0.5)
+    lines = out.getvalue().splitlines()
+    assert [line.split("t = ")[1].split("/")[0] for line in lines] == ["30.0", "60.0", "90.0"]
+
+
+def test_wall_time_lines_restart_after_a_10_percent_line_and_also_come_when_the_run_is_stuck():
+    out, clock = io.StringIO(), FakeClock()
+    progress = Progress(100.0, stream=out, tty=False, clock=clock)
+    clock.now += 29.0
+    progress.update(0.0, None, None)       # 29 s: none
+    clock.now += 11.0
+    progress.update(0.0, None, None)       # 40 s and nothing simulated yet: a line says so
+    clock.now += 20.0
+    progress.update(10.0, 1.0, 0.5)        # 10 %: a line, and the 30 s count starts again
+    clock.now += 20.0
+    progress.update(12.0, 1.0, 0.5)        # 20 s after it: none
+    clock.now += 10.0
+    progress.update(13.0, 1.0, 0.5)        # 30 s: a line
+    progress.update(13.5, 1.0, 0.5)        # at once after it: none
+    lines = out.getvalue().splitlines()
+    assert [line.split("t = ")[1].split("/")[0] for line in lines] == ["0.0", "10.0", "13.0"]
+
+
+@pytest.mark.parametrize("cost, text", [(5.1e-8, "5.1e-08"), (0.0487, "0.0487"), (3.8e-9, "3.8e-09"),
+                                        (1.23456, "1.23"), (0.0, "0")])
+def test_progress_shows_j_with_three_significant_digits(cost, text):
+    """Issue 22 item 6: J = 0.0000 once J < 1e-4 said nothing (5e-8 at the end of the main job)."""
+    plain = format_progress(1.0, 1000.0, 1000.0, 2.0, cost, 10.0, 0.0)
+    assert f"J = {text}  " in plain
+    assert f"J {text}  " in format_progress(1.0, 1000.0, 1000.0, 2.0, cost, 10.0, 0.0, width=120)

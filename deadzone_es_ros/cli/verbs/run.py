@@ -2,9 +2,9 @@
 
 Starts the nodes from their console scripts (see :mod:`deadzone_es_ros.orchestration`),
 shows progress on stderr (one ``\\r``-rewritten line on a terminal, else a line every 10 % of
-the run), and prints the same JSON summary keys as ``simulate`` (computed by
-:func:`~deadzone_es_ros.summary.summarize_series` on what the observer received) plus
-``mode`` and ``topics`` ({topic: {count, rate_hz}}). SIGINT, SIGTERM and SIGHUP stop the
+the run and at least every 30 s of wall time), and prints the same JSON summary keys as
+``simulate`` (computed by :func:`~deadzone_es_ros.summary.summarize_series` on what the observer
+received) plus ``mode`` and ``topics`` ({topic: {count, rate_hz}}). SIGINT, SIGTERM and SIGHUP stop the
 nodes and still print the summary so far, with ``stopped_reason`` "interrupted (SIGTERM)"
 etc., and exit status 1.
 """
@@ -59,6 +59,14 @@ def format_duration(seconds: float | None) -> str:
     return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
 
 
+def format_cost(cost: float | None) -> str:
+    """J with 3 significant digits (0.0487, 5.1e-08): J falls by orders of magnitude during a
+    run, a fixed number of decimals would show 0.0000 from 1e-4 on; '-' when unknown."""
+    if cost is None or not math.isfinite(cost):
+        return "-"
+    return f"{cost:.3g}"
+
+
 def format_progress(fraction: float, sim_s: float, t_end: float, delta_hat: float | None,
                     cost: float | None, x_real_time: float | None, eta_s: float | None,
                     width: int | None = None) -> str:
@@ -66,13 +74,14 @@ def format_progress(fraction: float, sim_s: float, t_end: float, delta_hat: floa
     a bar first, never longer than ``width - 1`` characters (so ``\r`` can rewrite it)."""
     fraction = min(1.0, max(0.0, fraction if math.isfinite(fraction) else 0.0))
     num = lambda v: "-" if v is None or not math.isfinite(v) else f"{v:.4f}"  # noqa: E731
+    cost_text = format_cost(cost)
     speed = "-" if x_real_time is None or not math.isfinite(x_real_time) else f"{x_real_time:.1f}"
     percent = f"{100 * fraction:3.0f}%"
     clock = f"{sim_s:.1f}/{t_end:g} s"
     if width is None:
-        return (f"{percent}  t = {clock}  delta_hat = {num(delta_hat)}  J = {num(cost)}  "
+        return (f"{percent}  t = {clock}  delta_hat = {num(delta_hat)}  J = {cost_text}  "
                 f"x{speed} real time  ETA {format_duration(eta_s)}")
-    info = (f" {percent}  t {clock}  \u03b4\u0302 {num(delta_hat)}  J {num(cost)}  "
+    info = (f" {percent}  t {clock}  \u03b4\u0302 {num(delta_hat)}  J {cost_text}  "
             f"\u00d7{speed}  ETA {format_duration(eta_s)}")
     room = width - 1 - len(info) - 2            # what is left for the bar inside [ ]
     if room < 5:
@@ -99,18 +108,25 @@ class ProgressSteps:
         return False
 
 
+#: Off a terminal, a plain line at least this often [s of wall time] (a long run's 10 % can be a day).
+PLAIN_INTERVAL_S = 30.0
+
+
 class Progress:
     """``graph.run(progress=...)``: one ``\r``-rewritten line on a terminal, else a plain line
-    every 10 % of the run (and one at the end)."""
+    every 10 % of the run, and at least every ``interval`` seconds of wall time (30 s), and one
+    at the end."""
 
     def __init__(self, t_end: float, stream=None, tty: bool | None = None, clock=time.monotonic,
-                 step: float = 0.1):
+                 step: float = 0.1, interval: float = PLAIN_INTERVAL_S):
         self.t_end = float(t_end)
         self.stream = stream if stream is not None else sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) if tty is None else tty
         self.clock = clock
         self.started = clock()
         self.steps = ProgressSteps(step)
+        self.interval = float(interval)
+        self._last_plain_wall = self.started      # wall time of the last plain line (or the start)
         self._shown = 0                           # length of the terminal line on screen
         self._last_plain: float | None = None     # sim time of the last plain line
         self._frozen: float | None = None         # the run's end: the stop is no simulation
@@ -135,9 +151,12 @@ class Progress:
             self.stream.write("\r" + text + pad + ("\n" if final else ""))
         else:
             fraction = sim_s / self.t_end if self.t_end > 0 else 1.0
-            if not (self.steps.due(fraction) or (final and self._last_plain != sim_s)):
+            now = self.clock()
+            stepped = self.steps.due(fraction)
+            overdue = now - self._last_plain_wall >= self.interval       # also when stuck: it says so
+            if not (stepped or overdue or (final and self._last_plain != sim_s)):
                 return
-            self._last_plain = sim_s
+            self._last_plain, self._last_plain_wall = sim_s, now
             self.stream.write("  " + self.line(sim_s, delta_hat, cost, None) + "\n")
         self.stream.flush()
 
