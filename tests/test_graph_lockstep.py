@@ -17,19 +17,28 @@ pytestmark = pytest.mark.graph
 OVERRIDES = {"simulation.t_end": 30.0, "extremum_seeker.start_time": 10.0}
 
 
-@pytest.fixture(scope="module")
-def reference():
-    return simulate(load_config([PHYSICAL], **OVERRIDES))
-
-
-#: processes; composed (Fast DDS's intra-process path); composed with intra-process comms (messages
-#: as Python objects between the nodes; this observer reads every topic over DDS)
-VARIANTS = {"processes": {}, "composed": {"compose": True}, "intra-process": {"compose": True, "intra_process": True}}
+#: graph keywords and parameters beyond OVERRIDES: processes; composed (Fast DDS's intra-process
+#: path); composed with intra-process comms (messages as Python objects between the nodes; this
+#: observer reads every topic over DDS); the Kalman filter fed the compensator's dead-zone model
+VARIANTS = {"processes": ({}, {}), "composed": ({"compose": True}, {}),
+            "intra-process": ({"compose": True, "intra_process": True}, {}),
+            "compensator-model": ({}, {"controller.kalman_input": "compensator_model"})}
 
 
 @pytest.fixture(scope="module", params=list(VARIANTS), ids=list(VARIANTS))
-def run(module_graph, request):
-    g = module_graph(OVERRIDES, mode="lockstep", **VARIANTS[request.param])
+def variant(request):
+    return VARIANTS[request.param]
+
+
+@pytest.fixture(scope="module")
+def reference(variant):
+    return simulate(load_config([PHYSICAL], **OVERRIDES, **variant[1]))
+
+
+@pytest.fixture(scope="module")
+def run(module_graph, variant):
+    graph_keywords, parameters = variant
+    g = module_graph({**OVERRIDES, **parameters}, mode="lockstep", **graph_keywords)
     reason = g.run(timeout=600, stall_s=60)
     result = g.stop()
     assert reason == "done", (reason, result.observed.counts, g.log_tails())

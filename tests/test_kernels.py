@@ -30,8 +30,11 @@ SATURATING = {"physical": 2.5, "clmoesp": 6.0}
 #: Runs that fall over (and stop at the tilt limit), compared up to the stop: the CL-MOESP loop
 #: with the command fed to the Kalman filter diverges (README, Design); on the physical model
 #: the predictive filter fed the command needs u up to ~9.6, so a 2.5 limit tips it over.
-FALLS = {("clmoesp", "command", "predictive", "saturating"), ("clmoesp", "command", "predictive", "unlimited"),
-         ("physical", "command", "predictive", "saturating")}
+#: compensator_model feeds D_δ̂(u), which is u while δ̂ = 0 (the thesis's δ̂(0), before the ES
+#: starts): it falls where command falls (docs/kalman_input.md).
+FALLS = {(model, kalman, "predictive", limit)
+         for kalman in ("command", "compensator_model")
+         for model, limit in (("clmoesp", "saturating"), ("clmoesp", "unlimited"), ("physical", "saturating"))}
 
 
 def _assert_same_run(compiled, objects):
@@ -50,7 +53,7 @@ def _cases():
             for form in ("predictive", "current"):
                 if model == "clmoesp" and form == "current":
                     continue        # refused: the CL-MOESP model has feedthrough (an algebraic loop)
-                for kalman in ("applied", "command"):
+                for kalman in ("applied", "command", "compensator_model"):
                     for limit in ("saturating", "unlimited"):
                         yield pytest.param(model, fill, form, kalman, limit,
                                            id=f"{model}-{fill}-{form}-{kalman}-{limit}")

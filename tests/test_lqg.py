@@ -75,3 +75,43 @@ def test_the_design_gives_python_controls_gains_bit_for_bit(paths):
     assert np.array_equal(design.K, np.asarray(K).reshape(-1))
     assert np.array_equal(design.L, (A @ P @ C.T + B @ W @ D.T) @ np.linalg.inv(innovation))
     assert np.array_equal(design.M, P @ C.T @ np.linalg.inv(innovation))
+
+
+@pytest.mark.parametrize("paths", [[PHYSICAL], [PHYSICAL, CLMOESP]], ids=["physical", "clmoesp"])
+def test_compensator_model_input_is_the_applied_input_when_the_compensator_is_matched(paths):
+    """kalman_input compensator_model feeds D_δ̂(u): with δ̂ = δ (ES off, δ̂0 = true δ) and no
+    saturation it is the plant's D_δ(u) bit for bit, so the run equals the applied run; with
+    δ̂ ≠ δ it is not (it never sees the plant's input)."""
+    from deadzone_es_ros.core.simulation import simulate
+
+    def run(kalman_input, delta_hat0):
+        return simulate(load_config(paths, **{"controller.kalman_input": kalman_input, "simulation.t_end": 30.0,
+                                              "extremum_seeker.start_time": -1.0,
+                                              "extremum_seeker.delta_hat_initial": delta_hat0}))
+
+    matched = run("compensator_model", 2.0)
+    assert np.abs(matched["u"]).max() < matched.config.plant.actuator_limit
+    for name in ("theta", "u", "u_applied", "cost"):
+        assert np.array_equal(matched[name], run("applied", 2.0)[name]), name
+    assert not np.array_equal(run("compensator_model", 1.0)["theta"], run("applied", 1.0)["theta"])
+    assert not np.array_equal(run("compensator_model", 2.0)["theta"], run("command", 2.0)["theta"])
+
+
+def test_compensator_model_feeds_the_filter_the_dead_zone_of_the_command_with_its_delta():
+    from deadzone_es_ros.core.dead_zone import dead_zone
+
+    model, design = _design([PHYSICAL])
+    fed = {}
+    for kalman_input in ("compensator_model", "command", "applied"):
+        controller = LqgController(design, kalman_input=kalman_input)
+        controller.x_hat[:] = [0.02, -0.1, 0.3, 0.05]
+        u = controller.command(np.array([1.5]))
+        controller.update(np.array([[0.01]]), u, np.array([7.0]))
+        fed[kalman_input] = controller.x_hat.copy()
+    reference = LqgController(design, kalman_input="applied")
+    reference.x_hat[:] = [0.02, -0.1, 0.3, 0.05]
+    u = reference.command(np.array([1.5]))
+    reference.update(np.array([[0.01]]), u, dead_zone(u, 1.5))
+    assert np.array_equal(fed["compensator_model"], reference.x_hat)
+    assert not np.array_equal(fed["compensator_model"], fed["command"])
+    assert not np.array_equal(fed["compensator_model"], fed["applied"])

@@ -181,11 +181,17 @@ def controller_command(x_hat, K, C, M, current, y, delta, excitation, has_excita
 
 
 @_jit
-def controller_update(x_hat, A, B, C, D, feedthrough, L, current, kalman_applied, y, u_command, u_applied,
-                      innovation, scratch):
-    """x̂(k+1|k) with u_f = u_a (``kalman_applied``) or u: predictive,
+def controller_update(x_hat, A, B, C, D, feedthrough, L, current, kalman_input, y, u_command, u_applied,
+                      delta, innovation, scratch):
+    """x̂(k+1|k) with u_f = u_a (``kalman_input`` 0: applied), u (1: command) or D_δ(u) (2:
+    compensator_model, δ of the command, eq 2.1; :data:`.lqg.KALMAN_INPUTS`): predictive,
     x̂ ← (A x̂ + B u_f) + L (y − C x̂ − D u_f); current, x̂ ← A x̂ + B u_f (x̂ is x̂(k|k) already)."""
-    u_f = u_applied if kalman_applied else u_command
+    if kalman_input == 0:
+        u_f = u_applied
+    elif kalman_input == 1:
+        u_f = u_command
+    else:
+        u_f = u_command - _minimum(_maximum(u_command, -delta), delta)
     if not current:
         for i in range(C.shape[0]):
             acc = y[i] - _row_product(C, i, x_hat)
@@ -245,7 +251,7 @@ def seeker_step(theta, cost_buffer, mopp_buffer, state_f, state_i, cosine, ampli
 # -- the fused loop ---------------------------------------------------------------------------------
 @_jit(inline=False)
 def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, actuator_limit, x,
-             Ac, Bc, Cc, Dc, controller_feedthrough, K, L, M, current, kalman_applied, x_hat,
+             Ac, Bc, Cc, Dc, controller_feedthrough, K, L, M, current, kalman_input, x_hat,
              excitation, has_excitation,
              cosine, amplitude, gain, phase, start_step, delta_hat_min, delta_hat_max, continuous,
              cost_buffer, mopp_buffer, seeker_f, seeker_i,
@@ -290,8 +296,8 @@ def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, actuator_limi
             u = controller_command(xh, K, Cc, M, current, y_measured, delta, r1, has_excitation, innovation)
             u_applied, theta = plant_step(xr, A, B, C, D, feedthrough, theta_index, dz, actuator_limit, u, y,
                                           plant_scratch)
-            controller_update(xh, Ac, Bc, Cc, Dc, controller_feedthrough, L, current, kalman_applied, y, u,
-                              u_applied, innovation, controller_scratch)
+            controller_update(xh, Ac, Bc, Cc, Dc, controller_feedthrough, L, current, kalman_input, y, u,
+                              u_applied, delta, innovation, controller_scratch)
             _, delta_hat, cost, gradient = seeker_step(theta, cost_r, mopp_r, sf, si, cosine, a, g, phase,
                                                        start_step, delta_hat_min, delta_hat_max, continuous)
             theta_o[r, k] = theta
@@ -324,7 +330,7 @@ def warm_up() -> float:
     n, p, steps, rows = 2, 1, 2, 1
     f2, f1, f3 = np.zeros((n, n)), np.zeros(n), np.zeros((rows, steps, p))
     run_rows(f2, f1, np.zeros((p, n)), np.zeros(p), False, 0, np.zeros(rows), np.inf, np.zeros((rows, n)),
-             f2, f1, np.zeros((p, n)), np.zeros(p), False, f1, np.zeros((n, p)), np.zeros((n, p)), False, True,
+             f2, f1, np.zeros((p, n)), np.zeros(p), False, f1, np.zeros((n, p)), np.zeros((n, p)), False, 0,
              np.zeros((rows, n)), np.zeros(steps), False,
              np.ones(4), np.zeros(rows), np.zeros(rows), 0, 0, 0.0, 1.0, True,
              np.zeros((rows, 2)), np.zeros((rows, 4)), np.zeros((rows, 4)), np.zeros((rows, 3), np.int64),

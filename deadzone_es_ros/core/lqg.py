@@ -15,8 +15,14 @@ Which input u_f the filter is fed (``kalman_input``):
 
 * ``applied`` — the input the plant actually received, D_δ(u). The filter then models
   the plant exactly, and the estimate stays consistent while the dead-zone is mis-compensated.
-* ``command`` — the controller's own output u = D̂_δ̂(v). Realistic when the actuator input
-  is not measured; the dead-zone mismatch then also biases the estimate.
+* ``command`` — the controller's own output u = D̂_δ̂(v). What a robot without a current
+  sensor has, but the filter then takes u for the plant's input although the plant received
+  D_δ(u) = v + (δ̂ − δ) sign(v) for |u| > δ: it is fed δ̂ sign(v) too much at every step, even at
+  δ̂ = δ, and the static map J(δ̂) no longer has its minimum at δ (docs/kalman_input.md).
+* ``compensator_model`` — the command passed through the compensator's own model of the
+  dead-zone, D_δ̂(u) with the δ̂ (δ(k) of eq 3.4, dither included) the command was computed with:
+  D_δ̂(D̂_δ̂(v)) = v (eq 2.4), the LQG's own input. Needs no sensor; at δ̂ = δ it equals the
+  applied input, so the map's minimum stays at δ (docs/kalman_input.md).
 
 Products with the gains are summed left to right (:func:`.plant.ordered_product`), the order of
 the compiled kernels (:mod:`.kernels`), so both give the same bits.
@@ -28,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dead_zone import dead_zone_inverse
+from .dead_zone import dead_zone, dead_zone_inverse
 from .models import WheelModel
 from .plant import ordered_dot, ordered_product
 
@@ -88,6 +94,10 @@ def design_lqg(model: WheelModel, state_weight: float, input_weight: float,
                      estimator_poles=np.linalg.eigvals(A - L @ C))
 
 
+#: ``controller.kalman_input`` choices, in the order of the compiled kernels' code (.kernels).
+KALMAN_INPUTS = ("applied", "command", "compensator_model")
+
+
 class LqgController:
     """LQG regulator followed by the dead-zone inverse D̂_δ (Fig 2.6), batched over rows.
 
@@ -99,8 +109,8 @@ class LqgController:
                  kalman_input: str = "applied", batch: int = 1, excitation=None):
         if estimator_form not in ("predictive", "current"):
             raise ValueError(f"estimator_form must be 'predictive' or 'current', not {estimator_form!r}")
-        if kalman_input not in ("applied", "command"):
-            raise ValueError(f"kalman_input must be 'applied' or 'command', not {kalman_input!r}")
+        if kalman_input not in KALMAN_INPUTS:
+            raise ValueError(f"kalman_input must be one of {', '.join(KALMAN_INPUTS)}, not {kalman_input!r}")
         if estimator_form == "current" and np.any(design.D != 0.0):
             raise ValueError("the current estimator form needs a model without feedthrough (D = 0)")
         self.design = design
@@ -121,11 +131,13 @@ class LqgController:
         self.excitation = excitation
         self.last_excitation = 0.0       # r¹ of the last command (0 without excitation)
         self._k = 0                      # commands issued: the step index of the next r¹(k)
+        self.last_delta = 0.0            # δ of the last command: compensator_model's D_δ(u)
 
     def reset(self) -> None:
         self.x_hat[:] = 0.0
         self.last_excitation = 0.0
         self._k = 0
+        self.last_delta = 0.0
 
     def command(self, delta, y=None) -> np.ndarray:
         """u(k) = D̂_δ(−K x̂ + r¹(k)) (eq 2.2, 4.13); ``y`` = y(k) is needed by the current form only.
@@ -140,11 +152,18 @@ class LqgController:
             self.last_excitation = self.excitation.value(self._k)
             self._k += 1
             v = v + self.last_excitation
+        self.last_delta = delta
         return dead_zone_inverse(v, delta)
 
     def update(self, y, u_command, u_applied) -> None:
-        """Advance the estimate to x̂(k+1|k) with y(k) and the fed input (``kalman_input``)."""
-        u_f = u_applied if self.kalman_input == "applied" else u_command
+        """Advance the estimate to x̂(k+1|k) with y(k) and the fed input (``kalman_input``):
+        u_a, u, or D_δ(u) (eq 2.1) with the δ of the last :meth:`command`."""
+        if self.kalman_input == "applied":
+            u_f = u_applied
+        elif self.kalman_input == "command":
+            u_f = u_command
+        else:
+            u_f = dead_zone(u_command, self.last_delta)
         drive = u_f[:, None] * self._B
         if self.estimator_form == "predictive":
             products = ordered_product(self.x_hat, self._CtAt)           # [C x̂ | A x̂]

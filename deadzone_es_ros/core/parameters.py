@@ -185,8 +185,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "Kalman estimator form: predictive x(k|k-1), or current x(k|k) (offline, D = 0 only)",
                   choices=("predictive", "current"), nodes=_CTRL),
     ParameterSpec("controller.kalman_input", "string", "applied",
-                  "input fed to the Kalman filter: applied = D_delta(u) the plant received, command = u",
-                  choices=("applied", "command"), nodes=_CTRL),
+                  "input fed to the Kalman filter: applied = D_delta(u) the plant received (a current "
+                  "sensor, or the simulator); command = u; compensator_model = D_delta_hat(u), the command "
+                  "through the compensator's own dead-zone model (no sensor needed: docs/kalman_input.md)",
+                  choices=("applied", "command", "compensator_model"), nodes=_CTRL),
     ParameterSpec("controller.measurement_limit", "double", 1000.0,
                   "|y| beyond this (any entry of /measurement: the outputs and u_applied) is not physically "
                   "plausible: the sample is rejected like a non-finite one (counted; the filter update is "

@@ -33,7 +33,7 @@ from .config import ExperimentConfig
 from .errors import ConfigError
 from .estimators import MoppEstimator
 from .extremum_seeker import ExtremumSeeker
-from .lqg import LqgController
+from .lqg import KALMAN_INPUTS, LqgController
 from .loop import build_controller, build_plant, build_seeker
 from .plant import WheelPlant
 from .topology import SERIES_TOPICS
@@ -175,7 +175,7 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
         int(model.theta_state), _rows(plant.true_dead_zone, batch), float(plant.actuator_limit), _matrix(plant.x),
         _matrix(design.A), _matrix(design.B), _matrix(design.C), _matrix(design.D), controller._D is not None,
         _matrix(design.K), _matrix(design.L), _matrix(design.M), controller.estimator_form == "current",
-        controller.kalman_input == "applied", _matrix(controller.x_hat), r1, excitation is not None,
+        KALMAN_INPUTS.index(controller.kalman_input), _matrix(controller.x_hat), r1, excitation is not None,
         _matrix(mopp.dither._cosine), _rows(seeker.amplitude, batch), _rows(seeker.gain, batch), int(config.phase),
         int(config.start_step), float(config.delta_hat_min), float(config.delta_hat_max),
         config.mopp_fill == "continuous",
