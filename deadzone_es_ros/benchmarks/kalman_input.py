@@ -6,7 +6,8 @@ secant estimator), each input (applied, command, compensator_model): δ̂ final,
 (δ̂ = 0) and at the end, the convergence time (δ̂ within 5 % of its final value, as every summary),
 and whether the loop fell (the tilt stop); then the static maps J(δ̂) (ES off, δ̂ fixed, mean J over
 the last half of 100 s, one run per δ̂ with the tilt stop: :func:`static_map`), their minima and
-the δ̂ at which the robot balances.
+the δ̂ at which the robot balances; the Kalman filter's estimation error at δ̂ = 1, 2, 3, and
+how the actuator chatters at δ̂ = 0.5 and 2 (u's sign changes per step, RMS u_a).
 ``--plot PNG`` draws the maps (docs/kalman_input.png). Offline, deterministic: the numbers are
 the nodes' (lockstep ≡ offline, tests/test_graph_lockstep.py).
 """
@@ -30,6 +31,10 @@ SEEKER_FILES = {"thesis MOPP": (), "fast.yaml": ("fast.yaml",)}
 #: rows compare; issue 18's table was measured so)
 SCHEDULE = {"simulation.t_end": 1000.0, "extremum_seeker.start_time": 200.0}
 GRID = np.round(np.arange(0.0, 4.0 + 1e-9, 0.05), 2)
+#: δ̂ at which the filter's estimation error is shown
+ERROR_AT = (1.0, 2.0, 3.0)
+#: δ̂ at which the actuator's chatter is shown
+CHATTER_AT = (0.5, 2.0)
 
 
 def _files(model: str, seeker: str = "thesis MOPP") -> list[str]:
@@ -74,6 +79,46 @@ def static_maps(grid=GRID, t_end: float = 100.0) -> dict:
     return {model: {feed: static_map(load_config(_files(model), **{"controller.kalman_input": feed}), grid, t_end)
                     for feed in KALMAN_INPUTS}
             for model in MODEL_FILES}
+
+
+def filter_error(model: str, feed: str, delta_hat: float, t_end: float = 100.0) -> float | None:
+    """RMS of the Kalman filter's error ‖x(k+1) − x̂(k+1|k)‖ over the last half of a run with δ̂
+    fixed (the design model is the plant's, so the states compare); None when the robot falls.
+    The error is driven by B (u_a − u_f): zero input mismatch, zero error."""
+    from ..core.simulation import build_loop
+
+    config = load_config(_files(model), **{"controller.kalman_input": feed, "simulation.t_end": t_end,
+                                            "extremum_seeker.start_time": -1.0,
+                                            "extremum_seeker.delta_hat_initial": float(delta_hat)})
+    plant, controller, seeker = build_loop(config)
+    errors = []
+    for k in range(config.steps):
+        delta = seeker.delta
+        u = controller.command(delta)
+        u_applied, y, theta = plant.step(u)
+        controller.update(y, u, u_applied)
+        seeker.step(theta)
+        if not abs(float(theta[0])) <= config.plant.tilt_limit:
+            return None
+        if k >= config.steps // 2:
+            errors.append(float(np.linalg.norm(plant.x[0] - controller.x_hat[0])))
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def actuator_at(model: str, feed: str, delta_hat: float, t_end: float = 100.0) -> dict | None:
+    """Over the last half of a run with δ̂ fixed: how often u changes sign per step (1.0 = every
+    sample: chatter at the Nyquist rate, which J = RMS θ does not see) and the RMS of u_a (motor
+    current); None when the robot falls."""
+    config = load_config(_files(model), **{"controller.kalman_input": feed, "simulation.t_end": t_end,
+                                            "extremum_seeker.start_time": -1.0,
+                                            "extremum_seeker.delta_hat_initial": float(delta_hat)})
+    result = simulate(config)
+    if result.stopped_reason is not None:
+        return None
+    half = slice(result.steps // 2, None)
+    u, u_applied = result["u"][half], result["u_applied"][half]
+    return {"sign_changes_per_step": float(np.mean(np.sign(u[1:]) != np.sign(u[:-1]))),
+            "rms_u_applied": float(np.sqrt(np.mean(u_applied ** 2)))}
 
 
 def _g(value, digits: int = 3) -> str:
@@ -122,7 +167,8 @@ def plot(maps: dict, path: str, grid=GRID) -> None:
         ax.set_xlabel("δ̂ (fixed, ES off)")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("J (mean over the last 50 s of 100 s); 1e-12 = below")
-    axes[0].legend(title="controller.kalman_input")
+    for ax in axes:
+        ax.legend(title="controller.kalman_input", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -139,6 +185,16 @@ def main(argv=None) -> int:
     maps = static_maps()
     rows = es_rows(args.t_end, args.es_start)
     print(as_markdown(rows, maps))
+    print("\n| model | kalman_input | " + " | ".join(f"filter error, δ̂ = {v:g}" for v in ERROR_AT)
+          + " | " + " | ".join(f"u sign changes per step / RMS u_a [A], δ̂ = {v:g}" for v in CHATTER_AT) + " |")
+    print("|---|---|" + "---|" * (len(ERROR_AT) + len(CHATTER_AT)))
+    for model in MODEL_FILES:
+        for feed in KALMAN_INPUTS:
+            errors = [filter_error(model, feed, v) for v in ERROR_AT]
+            actuator = [actuator_at(model, feed, v) for v in CHATTER_AT]
+            print(f"| {model} | {feed} | " + " | ".join("falls" if e is None else _g(e, 2) for e in errors) + " | "
+                  + " | ".join("falls" if a is None else f"{a['sign_changes_per_step']:.3f} / {a['rms_u_applied']:.3g}"
+                               for a in actuator) + " |")
     if args.plot:
         plot(maps, args.plot)
     if args.json:
