@@ -86,7 +86,7 @@ setup(
     # rclpy and the ROS message packages come from ROS 2 Jazzy (package.xml exec_depend) or from the
     # ros-jazzy-* wheels in requirements.txt; they are not PyPI dependencies of this distribution.
     install_requires=["setuptools", "numpy", "scipy", "control", "pyyaml", "matplotlib", "mcap",
-                      "mcap-ros2-support", "rosbags"],
+                      "mcap-ros2-support", "rosbags", "foxglove-sdk"],
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="deadzone_es_ros developers",

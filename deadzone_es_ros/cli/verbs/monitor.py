@@ -1,10 +1,15 @@
-"""``deadzone-es monitor list|hz|echo|dashboard``: look at a running graph without the ros2 CLI.
+"""``deadzone-es monitor list|hz|echo|dashboard|foxglove``: look at a running graph without the ros2 CLI.
 
 * ``list`` — every topic with its types and publisher/subscriber counts (after discovery).
 * ``hz TOPIC...`` — mean/min/max/std of the period over the last ``--window`` messages,
   printed every second like ``ros2 topic hz`` (``--use-sim-time``: periods in /clock time).
 * ``echo TOPIC`` — print decoded messages (``--count N`` stops after N).
 * ``dashboard`` — a live terminal view of θ, u, δ̂, J and every graph topic's rate.
+* ``foxglove`` — a Foxglove WebSocket server (``--host``, default loopback; ``--port``, default
+  8765) serving every graph topic with its ROS 2 schema and CDR bytes (``io.foxglove``), so the
+  Foxglove app plots θ, δ̂, J and ξ live (layout: ``config/foxglove_layout.json``). Its ROS
+  subscriptions take the table's QoS (reliable, as ``ros2 bag record``): a client sees every
+  message. ``--use-sim-time`` stamps messages with the last /clock and serves that time.
 
 Topic names, types and QoS come from the topology table (``core.topology``). The monitor
 subscribes with a topic's graph QoS made best effort, so it never slows a publisher down; its
@@ -21,12 +26,12 @@ from collections import deque
 
 from dataclasses import replace
 
-from ...core.topology import DATA_QOS, TOPICS, resolve
+from ...core.topology import BY_NAME, DATA_QOS, TOPICS, resolve
 from ...io.cdr import cdr_float64, clock_stamp_ns
 from ..errors import CliError
 from ._common import add_namespace_argument, check_number, resolve_user_topic, table_topic
 
-HELP = "list / hz / echo / dashboard for a running graph (no ros2 CLI needed)"
+HELP = "list / hz / echo / dashboard / foxglove for a running graph (no ros2 CLI needed)"
 
 DISCOVERY_WAIT_S = 3.0
 #: The simulated-time topic of the table (``hz --use-sim-time``, the dashboard's sim time).
@@ -56,7 +61,15 @@ def add_arguments(parser) -> None:
     p_dash = sub.add_parser("dashboard", help="live view of θ, u, δ̂, J and topic rates")
     p_dash.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p_dash.add_argument("--refresh", type=float, default=0.5, metavar="S", help="redraw period (default 0.5 s)")
-    for sub_parser in (p_list, p_hz, p_echo, p_dash):
+    p_fox = sub.add_parser("foxglove", help="serve the graph's topics to the Foxglove app (WebSocket)")
+    p_fox.add_argument("--host", default="127.0.0.1", metavar="ADDR",
+                       help="address to listen on (default 127.0.0.1, loopback only; 0.0.0.0: every interface)")
+    p_fox.add_argument("--port", type=int, default=8765, metavar="PORT",
+                       help="TCP port (default 8765, Foxglove's; 0: any free port, printed)")
+    p_fox.add_argument("--use-sim-time", action="store_true",
+                       help="stamp messages with the last /clock (simulated time) and serve that time")
+    p_fox.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    for sub_parser in (p_list, p_hz, p_echo, p_dash, p_fox):
         add_namespace_argument(sub_parser, "topics given as 'theta' or as the table's '/theta' resolve into it "
                                            "(list: only the namespace's topics and /clock); default /")
 
@@ -329,6 +342,43 @@ def run_dashboard(args) -> int:
     return 0
 
 
+def run_foxglove(args) -> int:
+    """The Foxglove server: every table topic (in ``--namespace``) subscribed with the graph's
+    QoS, its CDR bytes sent on as they came, stamped with the receive time or (``--use-sim-time``)
+    the last /clock. Ctrl-C / SIGTERM stop it (exit 0)."""
+    from ...io.foxglove import LISTENING, FoxgloveServerError, LiveServer, channel_specs
+    from ...ros.qos import qos_profile
+
+    namespace = _namespace(args)
+    specs = channel_specs(namespace)
+    say = lambda text: print(text, flush=True)  # noqa: E731
+    try:
+        server = LiveServer(specs, host=args.host, port=args.port, sim_time=args.use_sim_time, on_event=say)
+    except FoxgloveServerError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        rclpy, node = _start("monitor_foxglove")
+        try:
+            sim = [None]
+            for spec in specs:
+                def callback(data, spec=spec):
+                    if spec.table_name == CLOCK_TOPIC.name:
+                        sim[0] = clock_stamp_ns(data)
+                        if args.use_sim_time:
+                            server.broadcast_time(sim[0])
+                    server.log(spec.topic, data, (sim[0] or 0) if args.use_sim_time else None)
+                node.create_subscription(_message_class(spec.type), spec.topic, callback,
+                                         qos_profile(BY_NAME[spec.table_name].qos), raw=True)
+            say(f"{LISTENING} {len(specs)} topics of namespace {namespace} on {server.url} (Ctrl-C to stop)")
+            stop_at = time.monotonic() + args.duration if args.duration else None
+            _spin_until(rclpy, node, stop_at, lambda: None, 0.5)
+        finally:
+            _finish(rclpy, node)
+    finally:
+        server.stop()
+    return 0
+
+
 def check_arguments(args) -> None:
     """Every number the monitor is given: one line and exit 2 before rclpy starts."""
     check_number(getattr(args, "duration", None), "--duration", 0.0, exclusive=True)
@@ -336,8 +386,12 @@ def check_arguments(args) -> None:
     check_number(getattr(args, "refresh", None), "--refresh", 0.0, exclusive=True)
     check_number(getattr(args, "count", None), "--count", 1, integer=True)
     check_number(getattr(args, "window", None), "--window", 1, integer=True)
+    port = getattr(args, "port", None)
+    if port is not None and not 0 <= port <= 65535:
+        raise CliError(f"--port must be an integer in [0, 65535] (0: any free port), got {port}")
 
 
 def main(args) -> int:
     check_arguments(args)
-    return {"list": run_list, "hz": run_hz, "echo": run_echo, "dashboard": run_dashboard}[args.monitor_command](args)
+    return {"list": run_list, "hz": run_hz, "echo": run_echo, "dashboard": run_dashboard,
+            "foxglove": run_foxglove}[args.monitor_command](args)
