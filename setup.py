@@ -81,7 +81,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", sorted(glob("config/*.yaml") + glob("config/*.xml"))),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json"))),
     ],
     # rclpy and the ROS message packages come from ROS 2 Jazzy (package.xml exec_depend) or from the
     # ros-jazzy-* wheels in requirements.txt; they are not PyPI dependencies of this distribution.

@@ -33,7 +33,8 @@ PACKAGE = "deadzone_es_ros"
 #: every console script of setup.py (the nodes, the CLI, and whatever else it declares)
 EXECUTABLES = tuple(re.findall(r'"([\w-]+) = deadzone_es_ros[\w.]*:\w+"', (ROOT / "setup.py").read_text()))
 NODES = ("plant", "controller", "extremum_seeker")
-PARAMETER_FILES = ("physical.yaml", "clmoesp.yaml")
+# The files every install puts in share/deadzone_es_ros/config/: parameter files and the Foxglove layout.
+PARAMETER_FILES = ("physical.yaml", "clmoesp.yaml", "foxglove_layout.json")
 SOURCES = ("setup.py", "setup.cfg", "package.xml", "resource", "config", PACKAGE)
 PYTHON_LIB = Path(sysconfig.get_path("purelib", vars={"base": "", "platbase": ""}).lstrip(os.sep))
 
