@@ -21,9 +21,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <!-- python-control (import control), mcap, mcap-ros2-support and rosbags have no rosdep keys for
-       Jazzy, so rosdep cannot install them: install them with pip, pinned in requirements.txt:
-         python3 -m pip install control==0.10.2 mcap==1.6.0 mcap-ros2-support==0.6.0 rosbags==0.11.9
+  <!-- python-control (import control), mcap, mcap-ros2-support, rosbags and foxglove-sdk have no rosdep
+       keys for Jazzy, so rosdep cannot install them: install them with pip, pinned in requirements.txt:
+         python3 -m pip install control==0.10.2 mcap==1.6.0 mcap-ros2-support==0.6.0 rosbags==0.11.9 foxglove-sdk==0.30.3
        (scripts/setup_env does this, together with everything else, inside .venv). -->
 
   <test_depend>python3-pytest</test_depend>

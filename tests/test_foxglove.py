@@ -241,3 +241,29 @@ def test_layout_has_the_fig_4_5_panels_plotting_float64_data_against_message_tim
 def test_layout_for_a_namespace_plots_the_namespaced_topics():
     panels = plot_panels(fig45_layout("robot1"))
     assert [series[0]["value"] for _, series in panels] == [f"/robot1{topic}.data" for topic, _ in FIG45_PANELS]
+
+
+def test_preview_draws_each_layout_panel_from_the_bag_series_it_names(tmp_path):
+    from deadzone_es_ros.io.bag import BagReader, read_float_series
+    from deadzone_es_ros.io.foxglove_preview import main, series_from_bag
+
+    bag = os.path.join(ROOT, "tests", "fixtures", "bag_v0_1_0")
+    with open(LAYOUT, encoding="utf-8") as handle:
+        values = [series[0]["value"] for _, series in plot_panels(json.load(handle))]
+    drawn = series_from_bag(BagReader(bag), values)
+    recorded = read_float_series(BagReader(bag), [topic for topic, _ in FIG45_PANELS])
+    for value, (topic, _) in zip(values, FIG45_PANELS):
+        times, ys = drawn[value]
+        assert len(ys) > 0 and np.array_equal(ys, recorded[topic]), value
+        assert np.all(np.diff(times) >= 0), value                       # against the messages' log time
+    out = tmp_path / "layout.png"
+    assert main([bag, str(out), "--layout", LAYOUT]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_preview_of_a_missing_bag_is_one_line_and_exit_2(tmp_path, capsys):
+    from deadzone_es_ros.io.foxglove_preview import main
+
+    assert main([str(tmp_path / "nothing"), str(tmp_path / "x.png"), "--layout", LAYOUT]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("foxglove_preview: error:")
