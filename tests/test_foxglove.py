@@ -267,3 +267,18 @@ def test_preview_of_a_missing_bag_is_one_line_and_exit_2(tmp_path, capsys):
     assert main([str(tmp_path / "nothing"), str(tmp_path / "x.png"), "--layout", LAYOUT]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("foxglove_preview: error:")
+
+
+def test_channels_are_the_table_topics_in_the_namespace_with_clock_global():
+    specs = channel_specs("robot1")
+    assert [s.table_name for s in specs] == [t.name for t in TOPICS]
+    assert {s.topic for s in specs} == {"/clock"} | {f"/robot1{t.name}" for t in TOPICS if t.name != "/clock"}
+    assert all(s.type == BY_NAME[s.table_name].type and s.schema for s in specs)
+    float64 = next(s for s in specs if s.table_name == "/theta")
+    assert float64.schema.strip() == "float64 data"
+
+
+def test_every_layout_series_is_a_channel_of_the_live_server():
+    channels = {s.topic for s in channel_specs("/")}
+    for _, series in plot_panels(fig45_layout("/")):
+        assert series[0]["value"].rsplit(".", 1)[0] in channels
