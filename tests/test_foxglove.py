@@ -197,7 +197,8 @@ def test_server_exits_0_on_sigterm(node_client):
             monitor.proc.send_signal(signal.SIGTERM)
             code, err = monitor.finish()
             assert code == 0 and "Traceback" not in err, err
-            assert client.finish()[0] == 0                                  # closed by the server, not killed
+            client_code, client_err = client.finish()
+            assert client_code == 0, client_err                             # closed by the server, not killed
         finally:
             client.kill()
     finally:
@@ -256,6 +257,8 @@ def test_preview_draws_each_layout_panel_from_the_bag_series_it_names(tmp_path):
         times, ys = drawn[value]
         assert len(ys) > 0 and np.array_equal(ys, recorded[topic]), value
         assert np.all(np.diff(times) >= 0), value                       # against the messages' log time
+    stamps = series_from_bag(BagReader(bag), ["/measurement.header.stamp.nanosec"])["/measurement.header.stamp.nanosec"][1]
+    assert np.array_equal(stamps, [m.decode().header.stamp.nanosec for m in BagReader(bag).messages(["/measurement"])])
     out = tmp_path / "layout.png"
     assert main([bag, str(out), "--layout", LAYOUT]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

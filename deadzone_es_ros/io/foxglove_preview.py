@@ -55,10 +55,13 @@ def series_from_bag(reader: BagReader, values: list[str]) -> dict[str, tuple[np.
         for value, (topic, fields) in wanted.items():
             if topic != message.topic:
                 continue
-            decoded = decoded if decoded is not None else message.decode()
-            item = decoded
-            for name in fields:
-                item = getattr(item, name)
+            if fields == ["data"] and message.type == "std_msgs/msg/Float64":
+                item = message.float64()          # the one double, read without a decoder
+            else:
+                decoded = decoded if decoded is not None else message.decode()
+                item = decoded
+                for name in fields:
+                    item = getattr(item, name)
             found[value][0].append(message.log_time)
             found[value][1].append(float(item))
     return {value: (np.asarray(t, dtype=np.int64), np.asarray(v, dtype=float)) for value, (t, v) in found.items()}

@@ -174,6 +174,10 @@ def _topic_type(node, topic: str, namespace: str = "/") -> str:
 
 
 def _spin_until(rclpy, node, stop_at: float | None, tick, tick_period: float) -> None:
+    """Spin until ``stop_at``, ``tick()`` returns False, or Ctrl-C / SIGTERM. rclpy's handler of
+    those signals shuts the context down; one that lands between the ``ok()`` check and the wait
+    makes rcl refuse the wait set (RCLError): that is the signal too, not a failure."""
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
 
     next_tick = time.monotonic() + tick_period
@@ -189,6 +193,9 @@ def _spin_until(rclpy, node, stop_at: float | None, tick, tick_period: float) ->
                     break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok(context=node.context):
+            raise
 
 
 def _finish(rclpy, node) -> None:
