@@ -81,12 +81,12 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", sorted(glob("config/*.yaml") + glob("config/*.xml"))),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json"))),
     ],
     # rclpy and the ROS message packages come from ROS 2 Jazzy (package.xml exec_depend) or from the
     # ros-jazzy-* wheels in requirements.txt; they are not PyPI dependencies of this distribution.
     install_requires=["setuptools", "numpy", "scipy", "control", "pyyaml", "matplotlib", "mcap",
-                      "mcap-ros2-support", "rosbags"],
+                      "mcap-ros2-support", "rosbags", "foxglove-sdk"],
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="deadzone_es_ros developers",
