@@ -125,6 +125,9 @@ def build_config(params: Mapping[str, Any]) -> ExperimentConfig:
         process_noise_cov=v["controller.process_noise_cov"],
         measurement_noise_cov=v["controller.measurement_noise_cov"],
         estimator_form=v["controller.estimator_form"], kalman_input=v["controller.kalman_input"])
+    from .twin import check_twin
+
+    check_twin(v)          # the nonlinear twin's settings (its non-idealities need plant.model: nonlinear)
     if steps_for(v["simulation.t_end"], v["sample_time"]) < 1:
         raise ConfigError(f"parameter 'simulation.t_end': {v['simulation.t_end']:g} s is shorter than one "
                           f"sample (Ts = {v['sample_time']:g} s)")

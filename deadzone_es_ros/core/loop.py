@@ -25,8 +25,14 @@ def design_model(config: ExperimentConfig) -> WheelModel:
 
 
 def build_plant(config: ExperimentConfig, batch: int = 1, true_dead_zone=None) -> WheelPlant:
-    """The plant x(k+1) = A x + B D_δ(u) of ``plant.model`` (Fig 2.5)."""
+    """The plant x(k+1) = A x + B D_δ(u) of ``plant.model`` (Fig 2.5), or the nonlinear twin
+    (A.1–A.2 by RK4, :class:`.twin.NonlinearWheelPlant`) for ``plant.model: nonlinear``."""
     p = config.plant
+    if p.model == "nonlinear":
+        from .twin import NonlinearWheelPlant
+
+        return NonlinearWheelPlant(config.parameters, p.true_dead_zone if true_dead_zone is None else true_dead_zone,
+                                   batch)
     return WheelPlant(plant_model(config), p.true_dead_zone if true_dead_zone is None else true_dead_zone,
                       batch, p.process_noise_std, p.measurement_noise_std, p.seed, p.actuator_limit)
 

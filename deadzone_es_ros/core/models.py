@@ -213,6 +213,17 @@ register_model("physical", physical_model, "physical-equation model, Table 4.1, 
 # not settle on this model while K = 1 converges (README table).
 register_model("clmoesp", clmoesp_model, "5-state CL-MOESP identified model as printed (§4.2.2)",
                presets={"tilt_limit": 10.0, "extremum_seeker.gain": 1.0})
+def nonlinear_model(params: Mapping[str, Any]) -> WheelModel:
+    """The nonlinear twin's linearisation at upright, ZOH at Ts (:func:`.twin.linearised_model`):
+    the plant itself is :class:`.twin.NonlinearWheelPlant` (A.1–A.2 by RK4)."""
+    from .twin import linearised_model
+
+    return linearised_model(params)
+
+
+register_model("nonlinear", nonlinear_model,
+               "nonlinear twin: A.1-A.2 by RK4 with plant.* non-idealities; as a design model, its "
+               "linearisation at upright (= physical with no extra viscous friction)")
 register_model("identified", identified_model,
                "model identified from a recorded bag by deadzone-es identify (CL-MOESP, Appendix B)")
 

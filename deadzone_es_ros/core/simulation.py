@@ -125,7 +125,10 @@ def compiled_unsupported(plant: WheelPlant, controller: LqgController, seeker: E
 
     if not kernels.COMPILED:
         return "numba is not available"
-    if type(plant) is not WheelPlant or type(controller) is not LqgController or type(seeker) is not ExtremumSeeker:
+    from .twin import NonlinearWheelPlant
+
+    if type(plant) not in (WheelPlant, NonlinearWheelPlant) or type(controller) is not LqgController \
+            or type(seeker) is not ExtremumSeeker:
         return "step objects of other classes"
     if type(seeker.estimator) is not MoppEstimator:
         return f"the {seeker.config.estimator!r} gradient estimator"
@@ -161,6 +164,9 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
     out = {name: np.zeros((batch, steps)) for name in SIGNALS}
     out[OUTPUTS] = np.zeros((batch, steps, p))
     model, design, config = plant.model, controller.design, seeker.config
+    from .twin import NonlinearWheelPlant, run_rows_twin
+
+    twin = type(plant) is NonlinearWheelPlant
     mopp = seeker.estimator
     excitation = controller.excitation
     r1 = (np.array([excitation.value(controller._k + k) for k in range(steps)], dtype=float)
@@ -170,9 +176,21 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
         _rows(cost.total, batch), _rows(window.total, batch), _rows(seeker.delta_hat, batch),
         _rows(seeker.delta, batch)], axis=1))
     seeker_i = np.tile(np.array([seeker.k, cost.index, window.index], dtype=np.int64), (batch, 1))
-    done, stop = kernels.run_rows(
-        _matrix(model.A), _matrix(model.B), _matrix(model.C), _matrix(model.D), bool(model.has_feedthrough),
-        int(model.theta_state), _rows(plant.true_dead_zone, batch), float(plant.actuator_limit), _matrix(plant.x),
+    if twin:       # the nonlinear twin (core/twin.py): its own fused loop, the same controller and seeker
+        if plant._sensed:
+            raise ValueError("run_compiled: the twin has sensed step k already (measure() before a compiled run)")
+        plant_args = (_matrix(plant._P), _matrix(plant._S), _matrix(plant.x), _matrix(plant.sensor_f),
+                      _matrix(plant.delay_buffer), np.array(plant.sensor_i, dtype=np.int64, order="C"),
+                      _rows(plant.dead_zone_positive, batch), _rows(plant.dead_zone_negative, batch),
+                      plant.compiled_noise(steps), plant.has_noise)
+        fused = run_rows_twin
+    else:
+        plant_args = (_matrix(model.A), _matrix(model.B), _matrix(model.C), _matrix(model.D),
+                      bool(model.has_feedthrough), int(model.theta_state), _rows(plant.true_dead_zone, batch),
+                      float(plant.actuator_limit), _matrix(plant.x))
+        fused = kernels.run_rows
+    done, stop = fused(
+        *plant_args,
         _matrix(design.A), _matrix(design.B), _matrix(design.C), _matrix(design.D), controller._D is not None,
         _matrix(design.K), _matrix(design.L), _matrix(design.M), controller.estimator_form == "current",
         controller.kalman_input == "applied", _matrix(controller.x_hat), r1, excitation is not None,
