@@ -33,7 +33,8 @@ period (ZOH, as the robot's motor driver does).
   modelled as the true tilt plus white noise: its sensitivity to the body's own acceleration
   is not modelled). The seeker's θ (J, eq 3.3) and the tilt stop use this θ.
 
-The noise is drawn from one numpy Generator per row (``seed``, row), three normals a step
+The noise is drawn from a numpy Generator per row, seeded ``seed`` in every row (common random
+numbers: a batched row is the single run with its parameters), three normals a step
 (gyro, bias walk, accelerometer) whenever any noise is on: reproducible, and the same numbers on
 the object path (the nodes) and the compiled path (:func:`run_rows_twin`, the offline simulator),
 which call the same kernels (:func:`twin_sense`, :func:`twin_actuate`), so the two agree bit for
@@ -397,8 +398,9 @@ class NonlinearWheelPlant:
         self.sensor_f[:, 2] = self._x0[0]
         self.delay_buffer[:] = 0.0
         self.sensor_i[:] = 0
-        self._rngs = [np.random.default_rng(np.random.SeedSequence(self._seed, spawn_key=(r,)))
-                      for r in range(self.batch)]
+        # every row draws the same stream (common random numbers): a batched study row is the
+        # single run with its parameter, and rows differ by the parameter only
+        self._rngs = [np.random.default_rng(self._seed) for _ in range(self.batch)]
         self._sensed = False
 
     def _noise(self, r: int):
