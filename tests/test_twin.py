@@ -190,3 +190,16 @@ def test_plain_nonlinear_run_is_close_to_the_thesis_run_and_physical_runs_are_un
     assert abs(twin["delta_hat"][-1] - linear["delta_hat"][-1]) < 0.05
     amp_linear = np.abs(linear["theta"][15000:20000]).max()
     assert abs(np.abs(twin["theta"][15000:20000]).max() - amp_linear) < 0.02 * amp_linear
+
+
+def test_study_sweeps_a_twin_non_ideality_one_run_per_value(tmp_path):
+    import json
+
+    from deadzone_es_ros.cli import main
+
+    out = tmp_path / "study"
+    assert main(["study", "input_delay", "--model", "physical", "--config", TWIN, "--values", "0,1",
+                 "--t-end", "4", "--out", str(out)]) == 0
+    rows = json.loads((out / "study.json").read_text())["rows"]
+    assert [row["value"] for row in rows] == [0, 1]
+    assert rows[0]["final_cost"] != rows[1]["final_cost"]

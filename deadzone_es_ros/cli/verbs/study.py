@@ -14,7 +14,9 @@ import os
 
 import numpy as np
 
-HELP = "parameter study (thesis §4.5.3): one curve per value of K, phase, L, a, delta_hat0, true_dead_zone, noise"
+HELP = ("parameter study (thesis §4.5.3): one curve per value of K, phase, L, a, delta_hat0, true_dead_zone, "
+        "noise, or of a non-ideality of the nonlinear twin (input_delay, encoder_counts, gyro_noise, gyro_bias, "
+        "coulomb, dead_zone_positive/negative; with --config config/twin.yaml)")
 
 #: PARAM -> (parameter name, batched keyword of simulate_batch or None, default values, unit note)
 STUDIES = {
@@ -25,6 +27,14 @@ STUDIES = {
     "delta_hat0": ("extremum_seeker.delta_hat_initial", "delta_hat_initial", (0.0, 1.0, 3.0, 4.0), "δ̂(0)"),
     "true_dead_zone": ("true_dead_zone", "true_dead_zone", (1.0, 2.0, 3.0), "δ"),
     "noise": ("measurement_noise_std", None, (0.0, 1e-4, 1e-3, 1e-2), "σ"),
+    # the nonlinear twin's non-idealities (plant.model: nonlinear, e.g. --config config/twin.yaml; docs/twin.md)
+    "input_delay": ("plant.input_delay", None, (0.0, 1.0, 2.0), "d [samples]"),
+    "encoder_counts": ("plant.encoder_counts", None, (0.0, 4096.0, 1024.0, 256.0), "counts/rev"),
+    "gyro_noise": ("plant.gyro_noise_density", None, (0.0, 1e-4, 1e-3, 1e-2), "rad/s/√Hz"),
+    "gyro_bias": ("plant.gyro_bias", None, (0.0, 0.005, 0.01, 0.05), "rad/s"),
+    "coulomb": ("plant.coulomb_friction", None, (0.0, 0.01, 0.025, 0.05), "τ_c [N m]"),
+    "dead_zone_positive": ("plant.dead_zone_positive", None, (1.8, 2.0, 2.2, 2.5), "δ+ [A]"),
+    "dead_zone_negative": ("plant.dead_zone_negative", None, (1.8, 2.0, 2.2, 2.5), "δ− [A]"),
 }
 #: the thesis's a for the amplitude study: J(δ̂ = 0) on CL-MOESP (§4.5.3)
 THESIS_AMPLITUDE = 0.1134
