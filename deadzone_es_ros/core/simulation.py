@@ -8,6 +8,9 @@ operations in the same order; either way a lockstep run of the graph reproduces 
 sequences bit for bit. :func:`simulate_batch` runs many configurations at once (rows of the
 same arrays) for parameter studies. ``SimulationResult.extra["path"]`` says which path ran.
 
+The nonlinear twin (``plant.model: nonlinear``, :mod:`.twin`) has its own fused loop
+(:func:`.twin.run_rows_twin`, the same controller and seeker kernels), noise included.
+
 The compiled path covers the thesis loop: the ``mopp`` estimator (both ``mopp_fill``
 policies), both estimator forms and Kalman inputs, any actuator limit, any excitation r¹
 (precomputed from ``Excitation.value(k)``), without noise. Everything else (the other
@@ -238,8 +241,11 @@ def simulate(config: ExperimentConfig, path: str = "auto") -> SimulationResult:
 def _warm_up(plant, controller, seeker, path: str) -> None:
     if path != "objects" and compiled_unsupported(plant, controller, seeker) is None:
         from . import kernels
+        from .twin import NonlinearWheelPlant
 
         kernels.warm_up()
+        if type(plant) is NonlinearWheelPlant:      # its own fused loop: a 2-step run (objects not advanced)
+            run_compiled(plant, controller, seeker, 2)
 
 
 def simulate_batch(config: ExperimentConfig, gain=None, amplitude=None, delta_hat_initial=None,
