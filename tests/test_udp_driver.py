@@ -119,7 +119,7 @@ def test_a_garbled_frame_is_dropped_and_the_step_fails_alone(link):
 def test_a_late_frame_fails_its_step_and_is_dropped_by_sequence_later(link):
     config, mcu, driver, loop = link
     loop.run(100)
-    X
+    mcu.send("late 2.0")                  # four times the driver's 0.5 s timeout
     wait_for(lambda: loop.step() is None, what="the step whose answer is late")
     # the late answer comes in while a later step waits for its own: dropped, that step succeeds
     wait_for(lambda: loop.step() is not None and driver.dropped["stale"] == 1, what="the late answer dropped")
