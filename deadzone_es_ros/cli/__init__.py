@@ -14,13 +14,14 @@ import argparse
 import sys
 
 from .errors import CliError, ConfigError
-from .verbs import (bench, identify, monitor, params, plot, replay, reproduce, run, simulate,  # noqa: F401
-                    study, summarize)
+from .verbs import (bench, check_driver, identify, monitor, params, plot, replay, reproduce, run,  # noqa: F401
+                    simulate, study, summarize)
 
 #: verb name -> module, in the order ``deadzone-es --help`` lists them.
-VERBS = {module.__name__.rsplit(".", 1)[1]: module
+#: A module's ``_`` is a ``-`` in the verb's name (check_driver: ``check-driver``).
+VERBS = {module.__name__.rsplit(".", 1)[1].replace("_", "-"): module
          for module in (simulate, run, params, reproduce, bench, study, replay, monitor, plot, summarize,
-                        identify)}
+                        identify, check_driver)}
 
 
 class OneLineParser(argparse.ArgumentParser):
