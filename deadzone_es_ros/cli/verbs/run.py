@@ -26,14 +26,21 @@ from ...core.config import build_config
 from ._common import (add_experiment_arguments, check_output, namespace_argument, overrides_from_args,
                       raw_parameters, write_json)
 
-HELP = "run the three-node ROS 2 graph (lockstep or real time) and summarise it"
+HELP = "run the three-node ROS 2 graph (lockstep or real time), or its controller and seeker against a running robot"
+#: --plant: start the simulated plant, or use one that is already running (the robot).
+PLANTS = ("simulated", "external")
 
 
 def add_arguments(parser) -> None:
     add_experiment_arguments(parser)
-    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
-                        help="lockstep: as fast as the graph goes, bit-identical to simulate (default); "
-                             "realtime: the plant steps on a wall-clock timer")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
+                        help="lockstep: as fast as the graph goes, bit-identical to simulate (default with the "
+                             "simulated plant); realtime: the plant steps on a wall-clock timer")
+    parser.add_argument("--plant", choices=PLANTS, default="simulated",
+                        help="simulated: start the plant node (the WHEEL model; default); external: a plant is "
+                             "already running (your robot's driver, or a plant node started by hand, publishing "
+                             "/measurement and /theta and subscribing /u in --namespace): start only the controller, "
+                             "the seeker and the recorder, in real time")
     parser.add_argument("--record", metavar="BAG", help="also record every topic into this bag (recorder node)")
     parser.add_argument("--out", metavar="DIR", help="write run.png and summary.json into DIR")
     parser.add_argument("--log-dir", metavar="DIR",
@@ -259,7 +266,15 @@ def _main(args, interrupts: _Interrupts) -> int:
     from ...ros.orchestration.graph import Graph, GraphError
     from ...ros.orchestration.processes import interruption_name
     from ...core.summary import run_summary
+    from ...core.topology import NODES
 
+    external = args.plant == "external"
+    if external and args.mode == "lockstep":
+        raise CliError("--plant external runs in real time (the robot keeps its own pace); lockstep needs "
+                       "the simulated plant")
+    if external and args.compose:
+        raise CliError("--compose runs all three nodes in one process; with --plant external there is no plant to start")
+    args.mode = args.mode or ("realtime" if external else "lockstep")
     params = raw_parameters(args)
     config = build_config(params)                    # one clear line before any process starts
     check_output(args.json, "--json")                # and no result lost to a bad path after it
@@ -270,8 +285,9 @@ def _main(args, interrupts: _Interrupts) -> int:
             raise CliError(f"--record '{args.record}' already exists; choose another bag path")
         check_output(args.record, "--record")
     overrides = overrides_from_args(args)
-    metadata = {"config_files": args.config, "overrides": overrides}
-    print(f"deadzone-es run: {args.mode} graph, {config.plant.model} model, t_end = {config.t_end:g} s", file=sys.stderr)
+    metadata = {"config_files": args.config, "overrides": overrides, "plant": args.plant}
+    what = ("against the running plant (external)" if external else f"{config.plant.model} model")
+    print(f"deadzone-es run: {args.mode} graph, {what}, t_end = {config.t_end:g} s", file=sys.stderr)
     started = time.monotonic()
     try:
         # With a recorder the bag keeps the series and this process watches only what the
@@ -279,7 +295,8 @@ def _main(args, interrupts: _Interrupts) -> int:
         graph = Graph(args.config, overrides, mode=args.mode, record_bag=args.record, log_dir=args.log_dir,
                       match_timeout=args.match_timeout, run_metadata=metadata, namespace=args.namespace,
                       observe="progress" if args.record else "all", compose=args.compose,
-                      intra_process=args.compose and args.mode == "lockstep")
+                      intra_process=args.compose and args.mode == "lockstep",
+                      nodes=tuple(n for n in NODES if not (external and n == "plant")), external_plant=external)
         graph.start()
     except GraphError as exc:
         _remove_empty_bag(args.record)               # a failed start leaves nothing behind
@@ -316,7 +333,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     # 3 is the plant's tilt stop (composed, the whole container's status)
     failed = {n: c for n, c in result.exit_codes.items()
               if c not in (0, None) and not (c == 3 and (n == "plant" or graph.compose))}
-    summary = run_summary(series, config, wall_time_s, stopped, mode=args.mode,
+    summary = run_summary(series, config, wall_time_s, stopped, mode=args.mode, plant=args.plant,
                           topics=topics, exit_codes=result.exit_codes,
                           log_dir=graph.log_dir, total_wall_time_s=round(wall, 3))
     if args.record:
@@ -336,9 +353,10 @@ def _main(args, interrupts: _Interrupts) -> int:
             os.makedirs(args.out, exist_ok=True)
             plot_run(np.arange(steps) * config.sample_time, delta_hat[:steps], theta[:steps], cost[:steps],
                      series["gradient"][:steps], summary["png"],
-                     title=f"{config.plant.model} model ({args.mode} graph), true δ = "
-                           f"{config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
-                     true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
+                     title=(f"external plant ({args.mode} graph), K = {config.seeker.gain:g}" if external else
+                            f"{config.plant.model} model ({args.mode} graph), true δ = "
+                            f"{config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}"),
+                     true_dead_zone=None if external else config.plant.true_dead_zone, es_start_s=start)
         except OSError as exc:
             raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
         write_json(os.path.join(args.out, "summary.json"), summary)

@@ -53,6 +53,9 @@ OBSERVER_NODE = "graph_observer"
 #: The process that runs the three nodes when the graph is composed.
 CONTAINER = "graph_container"
 PROGRESS_TOPICS = ("/theta", "/delta_hat", "/cost")
+#: An external plant (the robot) whose /theta stopped this long [s] is gone (tilt stop, crash):
+#: ``run`` returns 'plant silent' (before its first θ: match_timeout, it starts once it sees its readers).
+PLANT_SILENT_S = 5.0
 #: What the observer watches for each ``observe`` but ``all`` (every topic).
 OBSERVED_TOPICS = {"progress": PROGRESS_TOPICS, "steps": ("/theta",)}
 
@@ -112,8 +115,14 @@ class Graph:
     """The node graph as a context manager: start, wait for matching, run, stop.
 
     ``overrides`` ({dotted name: value}) go to every node as ``-p name:=value`` (a node
-    ignores the ones it does not declare). ``nodes`` may be a subset (e.g. the seeker alone,
-    fed by a test publisher). ``observers`` defaults to 1 (this observer) + 1 with a recorder.
+    ignores the ones it does not declare). ``nodes``: the graph nodes this graph starts, a
+    non-empty subset of :data:`~deadzone_es_ros.core.topology.NODES` (e.g. the seeker alone, fed
+    by a test publisher); the others' topics are left to whoever publishes them.
+    ``external_plant``: the plant is already running (a robot's driver, or a ``plant`` node
+    started by hand: any node that publishes /measurement and /theta and subscribes /u in the
+    namespace): real time only, ``nodes`` without ``plant``; :meth:`start` also waits for that
+    plant, and :meth:`run` ends with 'plant silent' when its /theta stops for ``PLANT_SILENT_S``.
+    ``observers`` defaults to 1 (this observer) + 1 with a recorder.
     """
 
     def __init__(self, param_files: Iterable[str], overrides: Mapping[str, Any] | None = None,
@@ -121,7 +130,8 @@ class Graph:
                  record_bag: str | None = None, log_dir: str | None = None, nodes: Iterable[str] = NODES,
                  match_timeout: float = 20.0, env: Mapping[str, str] | None = None,
                  run_metadata: Mapping[str, Any] | None = None, namespace: str = "/",
-                 observe: str = "all", compose: bool = False, intra_process: bool = False):
+                 observe: str = "all", compose: bool = False, intra_process: bool = False,
+                 external_plant: bool = False):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
         if observe not in OBSERVE:
@@ -142,6 +152,12 @@ class Graph:
         self._observers_given = observers is not None
         self.observers = (own + (1 if record_bag else 0)) if observers is None else int(observers)
         self.nodes = tuple(nodes)
+        unknown = [n for n in self.nodes if n not in NODES]
+        if not self.nodes or unknown or len(set(self.nodes)) != len(self.nodes):
+            raise ValueError(f"nodes must be distinct graph nodes among {', '.join(NODES)}, not {self.nodes!r}")
+        if external_plant and ("plant" in self.nodes or mode != "realtime"):
+            raise ValueError("external_plant needs mode realtime and nodes without 'plant' (the robot keeps its pace)")
+        self.external_plant = bool(external_plant)
         # compose: the three nodes in one process (graph_container, see ros/container.py).
         if compose and set(self.nodes) != set(NODES):
             raise ValueError("compose runs all three nodes in one process; nodes must be all of them")
@@ -336,13 +352,25 @@ class Graph:
             if self._plant_ended_after_stepping():
                 return            # it ran and has ended already (a tilt at step 0): run() says so
             self.raise_if_failed()
-            missing = self.observer.missing_matches(edges)
+            missing = self.observer.missing_matches(edges) + self.missing_external_plant()
             if not missing:
                 return
             if time.monotonic() > deadline:
                 raise GraphError(f"graph not matched within {self.match_timeout:g} s (domain {self.domain_id}); "
                                  f"missing: {', '.join(missing)}\n{self.log_tails()}")
             time.sleep(0.05)
+
+    def missing_external_plant(self) -> list[str]:
+        """With ``external_plant``: what of the running plant discovery has not shown yet (a
+        publisher of /measurement and of /theta, a subscriber of /u in the namespace)."""
+        if not self.external_plant:
+            return []
+        node, resolved = self.observer.node, self.observer.resolved
+        missing = [f"{topic}: a publisher (the running plant)" for topic in ("/measurement", "/theta")
+                   if node.count_publishers(resolved[topic]) < 1]
+        if node.count_subscribers(resolved["/u"]) < 1:
+            missing.append("/u: a subscriber (the running plant)")
+        return missing
 
     def _plant_ended_after_stepping(self) -> bool:
         """Whether the plant's process (alone) has exited after publishing θ (samples still queued
@@ -426,7 +454,8 @@ class Graph:
 
         Default: lockstep until the plant's ``t_end`` is fully observed, real time for
         ``t_end`` of wall time. Returns early: 'plant exited' if the plant stops (tilt limit),
-        'stalled' if a lockstep graph delivered nothing for ``stall_s``, 'timeout'.
+        'plant silent' if an external plant's θ stops (:data:`PLANT_SILENT_S`; before its first θ,
+        ``match_timeout``), 'stalled' if a lockstep graph delivered nothing for ``stall_s``, 'timeout'.
         """
         start = time.monotonic()
         if until is None:
@@ -443,6 +472,7 @@ class Graph:
         last_progress = start
         last_total, last_change = -1, start
         told = {name for name, proc in self.processes.items() if proc.poll() is not None}
+        last_theta, theta_since = -1, start
         say = notice or (lambda text: print(text, file=sys.stderr, flush=True))
         while True:
             if until():
@@ -461,6 +491,12 @@ class Graph:
             if plant is not None and plant.poll() is not None:
                 time.sleep(0.3)    # let the last messages arrive
                 return "plant exited"
+            if self.external_plant:
+                theta = self.count("/theta")
+                if theta != last_theta:
+                    last_theta, theta_since = theta, time.monotonic()
+                elif time.monotonic() - theta_since > (PLANT_SILENT_S if theta > 0 else self.match_timeout):
+                    return "plant silent"
             now = time.monotonic()
             if timeout is not None and now - start > timeout:
                 return "timeout"
