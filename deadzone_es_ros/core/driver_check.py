@@ -69,10 +69,12 @@ def check_theta(thetas: list[float], measurements: int) -> Row:
     expected = "one finite θ per measurement"
     if not thetas:
         return Row("theta", False, "no /theta received", expected)
-    nonfinite = sum(1 for v in thetas if not math.isfinite(v))
+    finite = [abs(v) for v in thetas if math.isfinite(v)]
+    nonfinite = len(thetas) - len(finite)
     ratio = len(thetas) / max(1, measurements)
     ok = nonfinite == 0 and abs(ratio - 1.0) <= RATE_TOLERANCE
-    return Row("theta", ok, f"{len(thetas)} for {measurements} measurements, {nonfinite} non-finite", expected)
+    peak = f", |θ| up to {max(finite):.3g} rad" if finite else ""
+    return Row("theta", ok, f"{len(thetas)} for {measurements} measurements, {nonfinite} non-finite{peak}", expected)
 
 
 def check_rate(arrivals_s: list[float], sample_time: float) -> Row:

@@ -58,9 +58,9 @@ class UdpMicrocontrollerDriver:
 
     def step(self, u: float) -> DriverSample:
         self.seq = (self.seq + 1) & 0xFFFFFFFF
-        try:
+        try:                                             # (OSError: e.g. ICMP port unreachable)
             self.sock.send(with_crc(COMMAND.pack(COMMAND_MAGIC, self.seq, float(u))))
-        except OSError as exc:                           # e.g. ICMP port unreachable from the last send
+        except OSError as exc:
             raise DriverError(f"command {self.seq} not sent: {exc}") from None
         deadline = time.monotonic() + self.timeout_s
         while (remaining := deadline - time.monotonic()) > 0:
@@ -77,11 +77,8 @@ class UdpMicrocontrollerDriver:
                 self.dropped["garbled"] += 1
                 continue
             _, seq, flags, count, _, theta, u_applied = SENSOR_HEAD.unpack_from(body)
-            if count != n:
-                self.dropped["garbled"] += 1
-                continue
-            if seq != self.seq:                          # the late answer to an earlier command
-                self.dropped["stale"] += 1
+            if count != n or seq != self.seq:            # seq: the late answer to an earlier command
+                self.dropped["garbled" if count != n else "stale"] += 1
                 continue
             y = struct.unpack_from(f"<{n}d", body, SENSOR_HEAD.size)
             return DriverSample(y, theta, u_applied if flags & U_APPLIED_MEASURED else None)

@@ -188,13 +188,14 @@ def _run_check(args, config, namespace: str) -> tuple[list, dict]:
               f"{args.silence:g} s without u): hold the robot", file=sys.stderr, flush=True)
         pub_u = node.create_publisher(Float64, names["/u"], topic_qos("/u"))
         if not spin_until(lambda: rec.arrivals, args.wait):
-            rows.append(dc.Row("measurement layout", False, f"no measurement within {args.wait:g} s of publishing u",
+            rows.append(dc.Row("measurements", False, f"none within {args.wait:g} s of publishing u",
                                "the driver steps at 1/Ts once it has a commander"))
             return rows, info
         total = args.measure + rec.ends["step"] + RECOVER_S + args.wait
         if not spin_until(lambda: rec.phase == "silence", total):
-            rows.append(dc.Row("measurement layout", False, "the measurements stopped before the check was done",
-                               "the driver steps at 1/Ts"))
+            peak = max((abs(v) for v in rec.thetas if math.isfinite(v)), default=math.nan)
+            rows.append(dc.Row("measurements", False, f"stopped after {len(rec.arrivals)}, in the {rec.phase} phase "
+                               f"(|θ| up to {peak:.3g} rad: did the robot fall?)", "the driver steps at 1/Ts throughout"))
         else:
             spin_until(lambda: time.monotonic() - rec.last_u_s >= args.silence, args.silence + 1.0)
         info["u_published"] = rec.published
