@@ -188,8 +188,9 @@ def check_watchdog(last_u_s: float, times_s: list[float], applied: list[float], 
 
 def format_table(rows: list[Row]) -> str:
     """The rows as a Markdown table (readable in a terminal, pastable into docs)."""
+    cell = lambda text: text.replace("|", "\\|")  # noqa: E731 - |θ| in a cell is no column
     lines = ["| row | verdict | measured | expected |", "|---|---|---|---|"]
-    lines += [f"| {r.name} | {r.verdict} | {r.measured} | {r.expected} |" for r in rows]
+    lines += [f"| {cell(r.name)} | {r.verdict} | {cell(r.measured)} | {cell(r.expected)} |" for r in rows]
     return "\n".join(lines)
 
 
