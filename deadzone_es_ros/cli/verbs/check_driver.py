@@ -84,13 +84,14 @@ def _run_check(args, config, namespace: str) -> tuple[list, dict]:
 
     ensure_localhost_discovery()
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    from ...ros.qos import qos_profile, topic_qos
     from dataclasses import replace
+
+    from ...ros.executor import make_executor
+    from ...ros.qos import qos_profile, topic_qos
 
     names = {t: resolve(t, namespace) for t in ("/measurement", "/theta", "/u")}
     output_names = design_model(config).output_names
@@ -102,7 +103,7 @@ def _run_check(args, config, namespace: str) -> tuple[list, dict]:
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("check_driver", context=context, start_parameter_services=False)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(context)          # the nodes' own (lean) executor: the answers are timely
     executor.add_node(node)
     info: dict = {"namespace": namespace, "topics": names}
     try:
