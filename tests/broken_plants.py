@@ -8,6 +8,10 @@ u = 0), exactly one thing wrong:
     python -m tests.broken_plants --fault rate          # steps every 2 Ts: 50 Hz for Ts = 0.01 s
     python -m tests.broken_plants --fault no-watchdog   # keeps applying the last u forever
     python -m tests.broken_plants --fault none          # nothing wrong (the tests' control)
+
+``--udp-port P`` steps the example UDP driver (deadzone_es_ros/drivers/udp_microcontroller.py)
+instead, talking to tests/fake_microcontroller.py on 127.0.0.1:P: a step whose link failed
+(DriverError) publishes nothing, as the plant loop does.
 """
 
 from __future__ import annotations
@@ -19,14 +23,32 @@ import time
 
 import numpy as np
 
+from deadzone_es_ros.core.driver import DriverError, DriverSample
+
 FAULTS = ("none", "layout", "rate", "no-watchdog")
 COMMAND_TIMEOUT_S = 0.1
+
+
+class _Wheel:
+    """The WHEEL model (core.plant.WheelPlant) as a PlantDriver."""
+
+    def __init__(self, plant):
+        self.plant = plant
+        self.output_names = tuple(plant.model.output_names)
+
+    def step(self, u: float) -> DriverSample:
+        applied, y, theta = self.plant.step(np.array([u]))
+        return DriverSample(tuple(float(v) for v in y[0]), float(theta[0]), float(applied[0]))
+
+    def close(self) -> None:
+        pass
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fault", choices=FAULTS, required=True)
     parser.add_argument("--config", action="append", default=[])
+    parser.add_argument("--udp-port", type=int, help="step the example UDP driver on 127.0.0.1:PORT")
     args = parser.parse_args(argv)
 
     import rclpy
@@ -36,11 +58,17 @@ def main(argv=None) -> int:
 
     from deadzone_es_ros.core.loop import build_plant
     from deadzone_es_ros.io.parameter_files import load_config
+    from deadzone_es_ros.ros.executor import make_executor
     from deadzone_es_ros.ros.qos import command_reader_qos, topic_qos
 
     config = load_config(args.config)
-    plant = build_plant(config)
-    names = list(plant.model.output_names) + ([] if args.fault == "layout" else ["u_applied"])
+    if args.udp_port:
+        from deadzone_es_ros.drivers.udp_microcontroller import make_driver
+
+        driver = make_driver(config, {"port": str(args.udp_port)})
+    else:
+        driver = _Wheel(build_plant(config))
+    names = list(driver.output_names) + ([] if args.fault == "layout" else ["u_applied"])
     rclpy.init()
     node = rclpy.create_node(f"broken_plant_{args.fault.replace('-', '_')}")
     pub_meas = node.create_publisher(JointState, "measurement", topic_qos("/measurement"))
@@ -57,13 +85,17 @@ def main(argv=None) -> int:
             return                                   # no commander yet: the robot waits, upright
         silent = state["at"] is None or time.monotonic() - state["at"] > COMMAND_TIMEOUT_S
         u = 0.0 if silent and args.fault != "no-watchdog" else state["u"]
-        applied, y, theta = plant.step(np.array([u]))
+        try:
+            sample = driver.step(u)
+        except DriverError:
+            return                                   # the link failed for this step: nothing to publish
+        applied = u if sample.u_applied is None else sample.u_applied
         msg = JointState()
         msg.header.stamp = node.get_clock().now().to_msg()
         msg.name = names
-        msg.position = [float(v) for v in y[0]] + ([] if args.fault == "layout" else [float(applied[0])])
+        msg.position = list(sample.y) + ([] if args.fault == "layout" else [applied])
         pub_meas.publish(msg)
-        pub_theta.publish(Float64(data=float(theta[0])))
+        pub_theta.publish(Float64(data=sample.theta))
 
     period = config.sample_time * (2 if args.fault == "rate" else 1)
 
@@ -81,8 +113,11 @@ def main(argv=None) -> int:
                 return
 
     threading.Thread(target=loop, daemon=True).start()
+    sys.setswitchinterval(1e-4)          # as the nodes' realtime.switch_interval: the loop thread is not kept waiting
+    executor = make_executor(node.context)
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

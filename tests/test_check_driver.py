@@ -160,3 +160,23 @@ def test_bad_flags_are_one_line_and_exit_2(capsys, flags, message):
         code = exc.code
     err = capsys.readouterr().err
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.graph
+def test_the_example_udp_driver_on_a_fake_microcontroller_passes_every_row(tmp_path, capsys):
+    """The example driver meets the contract seen from ROS: a node steps it at 1/Ts (its link
+    failures publish nothing), the fake microcontroller runs the WHEEL model behind loopback UDP."""
+    from tests.test_udp_driver import Mcu
+
+    mcu = Mcu(watchdog_s=0.1)
+    node = _Driver([sys.executable, "-m", "tests.broken_plants", "--fault", "none", "--config", PHYSICAL,
+                    "--udp-port", str(mcu.port)], tmp_path, "udp_driver")
+    try:
+        code, rows, out, err = _check(capsys, "--wait", str(DEADLINE_S))
+        status = mcu.status()
+    finally:
+        node.close()
+        mcu.close()
+    assert code == 0, out + err + node.log.read_text()
+    assert set(rows.values()) == {"PASS"} and len(rows) == 8
+    assert status["steps"] > 0 and status["bad_commands"] == 0
