@@ -173,12 +173,12 @@ def check_watchdog(last_u_s: float, times_s: list[float], applied: list[float], 
         return Row("watchdog", False, "no measurement after u stopped: the driver must run on its own clock",
                    expected)
     off = [abs(a) <= tolerance for _, a in after]
-    if all(off) :
+    if all(off):
         return Row("watchdog", False, "inconclusive: the last u was applied as 0 already", expected)
     if not off[-1]:
         held = after[-1][1]
-        return Row("watchdog", False, f"no watchdog: u_applied still {held:.3g} A {after[-1][0]:.2f} s after the last u",
-                   expected)
+        return Row("watchdog", False,
+                   f"no watchdog: u_applied still {held:.3g} A {after[-1][0]:.2f} s after the last u", expected)
     first_off = len(off)
     while first_off > 0 and off[first_off - 1]:
         first_off -= 1

@@ -7,6 +7,11 @@ the run), and prints the same JSON summary keys as ``simulate`` (computed by
 ``mode`` and ``topics`` ({topic: {count, rate_hz}}). SIGINT, SIGTERM and SIGHUP stop the
 nodes and still print the summary so far, with ``stopped_reason`` "interrupted (SIGTERM)"
 etc., and exit status 1.
+
+``--plant external``: a plant is already running (a robot's driver, or a ``plant`` node started
+by hand): only the controller, the seeker and the recorder start, in real time, against it
+(``Graph(nodes=..., external_plant=True)``); the same summary (``"plant": "external"``), bag and
+plot; the run ends early with "plant silent" when the robot's θ stops (docs/robot.md).
 """
 
 from __future__ import annotations
@@ -273,7 +278,8 @@ def _main(args, interrupts: _Interrupts) -> int:
         raise CliError("--plant external runs in real time (the robot keeps its own pace); lockstep needs "
                        "the simulated plant")
     if external and args.compose:
-        raise CliError("--compose runs all three nodes in one process; with --plant external there is no plant to start")
+        raise CliError("--compose runs all three nodes in one process; with --plant external there is no plant "
+                       "to start")
     args.mode = args.mode or ("realtime" if external else "lockstep")
     params = raw_parameters(args)
     config = build_config(params)                    # one clear line before any process starts
