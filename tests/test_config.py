@@ -133,3 +133,24 @@ def test_an_unknown_parameter_is_refused_with_a_suggestion():
     from deadzone_es_ros.core.config import build_config
     with pytest.raises(ConfigError, match="'tilt_limti' is unknown.*did you mean 'tilt_limit'"):
         build_config({"tilt_limti": 0.5})
+
+
+def test_a_parameter_file_written_from_the_table_names_each_group_once_and_keeps_every_value():
+    """A group whose parameters are not together in the table (plant.model, later plant.substeps)
+    is still one YAML mapping: a repeated 'plant:' key would hide the first block's values."""
+    import re
+
+    from deadzone_es_ros.core.parameters import PARAMETERS
+    from deadzone_es_ros.io.parameter_files import parameter_file_text
+
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    values["plant.model"] = "clmoesp"
+    text = parameter_file_text(values)
+    for depth in range(3):
+        keys = re.findall(rf"^    {'  ' * depth}([a-z_]+):$", text, re.M)
+        assert len(keys) == len(set(keys)), keys
+    parsed = parse_parameter_yaml(text)
+    assert set(parsed) == set(values)
+    for name, value in values.items():
+        assert (list(parsed[name]) if isinstance(value, tuple) else parsed[name]) == \
+            (list(value) if isinstance(value, tuple) else value), name

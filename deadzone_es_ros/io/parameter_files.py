@@ -115,7 +115,16 @@ def parameter_file_text(values: Mapping[str, Any] | None = None, node: str = "/*
     commented line each, grouped by their dotted prefix."""
     lines = [f"{node}:", "  ros__parameters:"]
     current: tuple[str, ...] = ()
-    for spec in PARAMETERS:
+    # each group once, where its first parameter is in the table (a YAML mapping may not repeat
+    # a key: a second 'plant:' block would hide the first one's values)
+    first_seen: dict[tuple[str, ...], int] = {}
+    for index, spec in enumerate(PARAMETERS):
+        parts = tuple(spec.name.split(".")[:-1])
+        for depth in range(1, len(parts) + 1):
+            first_seen.setdefault(parts[:depth], index)
+    order = sorted(range(len(PARAMETERS)), key=lambda i: tuple(
+        first_seen[tuple(PARAMETERS[i].name.split(".")[:d])] for d in range(1, PARAMETERS[i].name.count(".") + 1)))
+    for spec in (PARAMETERS[i] for i in order):
         *groups, leaf = spec.name.split(".")
         groups = tuple(groups)
         if groups != current:
