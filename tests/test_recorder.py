@@ -300,6 +300,61 @@ def test_recorder_exits_0_on_sigterm_with_a_complete_bag(tmp_path):
     assert {name: info.count for name, info in reader.topics().items()} == {"/theta": sent, "/u": sent}
 
 
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_recorder_at_once_with_what_was_published_up_to_the_stop(tmp_path, signum):
+    """A running graph is never quiet: the publisher goes on publishing through the stop. The
+    signal is sent between two messages, once the recorder's readers hold (have acknowledged)
+    all S sent so far; the recorder takes those, says it stopped, and records nothing published
+    after it said so (P sent by then): S <= recorded <= P, a gap-free prefix, a complete bag."""
+    from rclpy.duration import Duration
+
+    bag = tmp_path / "stop"
+    publisher = FloatPublisher(SIGNAL_DOMAIN, 200.0)
+    recorder = start_recorder(bag, SIGNAL_DOMAIN)
+    lines, said = [], {}
+    stopped = threading.Event()
+
+    def read_output():
+        for line in recorder.stdout:
+            lines.append(line)
+            if "recording stopped" in line and not stopped.is_set():
+                said["sent"] = publisher.sent          # published by the time it said it stopped
+                stopped.set()
+
+    reader = threading.Thread(target=read_output, daemon=True)
+    reader.start()
+    try:
+        publisher.wait_matched()
+        publisher.publish()                             # until close: through the stop and after it
+        wait_until_flushed(bag, 100, recorder)
+        with publisher._more:                          # between two messages (the loop publishes under it)
+            assert all(pub.wait_for_all_acked(Duration(seconds=DEADLINE_S)) for pub in publisher.pubs)
+            held = publisher.sent                       # every one of these is in the recorder's readers
+            os.killpg(recorder.pid, signum)
+        assert stopped.wait(DEADLINE_S) or recorder.poll() is not None
+        recorder.wait(timeout=DEADLINE_S)
+        reader.join(timeout=DEADLINE_S)
+    finally:
+        if recorder.poll() is None:
+            os.killpg(recorder.pid, signal.SIGKILL)
+            recorder.wait()
+        publisher.close()
+    out = "".join(lines)
+    assert recorder.returncode == 0, out
+    assert stopped.is_set(), f"the recorder did not say it stopped: {out}"
+    assert "Traceback" not in out and f"{signal.Signals(signum).name}: recording stopped" in out
+    reader_ = BagReader(bag)
+    values = [m.decode().data for m in reader_.messages(["/theta"])]
+    assert reader_.truncation is None and (bag / "metadata.yaml").is_file()
+    assert values == [float(k) for k in range(len(values))]            # nothing lost up to the stop
+    assert held <= len(values) <= said["sent"], (held, len(values), said["sent"])
+    counts = {name: info.count for name, info in reader_.topics().items()}
+    assert set(counts) == {"/theta", "/u"} and held <= counts["/u"] <= said["sent"]
+    assert f"/theta: {len(values)} messages" in out
+    stop = reader_.recording_metadata()["stop"]
+    assert stop["signal"] == signal.Signals(signum).name and 0 <= stop["in_flight_taken"] <= sum(counts.values())
+
+
 def test_sigkill_of_the_recorder_leaves_the_flushed_prefix_readable(tmp_path):
     """What the recorder flushed before a SIGKILL stays readable: first a pause in traffic (the
     flush timer alone must put every sample on disk), then a kill in mid-stream."""

@@ -95,8 +95,9 @@ def load_recorded_run(path: str | os.PathLike, namespace: str | None = None) -> 
     series = read_float_series(reader, names.values())
     truncation = reader.truncation
     if run is None:
-        raise BagError(f"bag '{reader.path}' has no '{RUN_METADATA_NAME}' metadata record "
-                       "(record it with 'deadzone-es run --record' or the recorder's run_metadata parameter)")
+        raise BagError(f"bag '{reader.path}' has no '{RUN_METADATA_NAME}' metadata record (its recorder got "
+                       "no parameters from the graph's nodes: record with 'deadzone-es run --record', with "
+                       "the recorder in the graph's namespace, or give the recorder's run_metadata parameter)")
     params = run.get("parameters") or {}
     try:
         config = build_config(params)

@@ -15,7 +15,8 @@ three, and one node cannot be restarted alone — a robot deployment runs them s
 three nodes as Python objects instead (:mod:`.intra_process`, as rclcpp's intra-process
 manager does): no deserialisation and no executor wake-up per hop; each publication still goes
 to DDS for outside subscribers. ``--record BAG`` composes the recorder too
-(``--record-metadata FILE``: its run record, a JSON object); with intra-process comms it writes
+(``--record-metadata FILE``: its run record, a JSON object; without it, the record is the three
+nodes' parameters, so the bag summarises and plots); with intra-process comms it writes
 each message as it is published, without a DDS delivery.
 """
 
@@ -98,8 +99,9 @@ def main(args=None) -> None:
         from .nodes.recorder import Recorder
 
         # stamps in simulated time in lockstep, from the /clock it records (as --use-sim-time would)
+        # without --record-metadata its run record is the composed nodes' parameters (read directly)
         factories.append(lambda: Recorder(intra_process=bus, bag_path=options.record, run_metadata=options.metadata,
-                                          sim_time=made["plant"].mode == "lockstep"))
+                                          sim_time=made["plant"].mode == "lockstep", graph_nodes=dict(made)))
     status = run_nodes(factories, args, NAME)
     if bus is not None and bus.delivered:
         print(f"[{NAME}] intra-process: {bus.delivered} deliveries in {bus.wakeups} executor wake-ups",

@@ -49,12 +49,13 @@ def lean_supported() -> bool:
     return rclpy_version().startswith(SUPPORTED_RCLPY)
 
 
-def take_queued(sub, drain: bool = True) -> int:
-    """Take the queued messages of subscription ``sub`` (one, or all with ``drain``) and run its
-    callback on each, oldest first, in the calling thread. Returns how many. The executor's way
-    of handling a ready subscription, and the real-time plant's way of reading /u at a tick."""
+def take_queued(sub, drain: bool = True, limit: int | None = None) -> int:
+    """Take the queued messages of subscription ``sub`` (one, or all with ``drain``; at most
+    ``limit``) and run its callback on each, oldest first, in the calling thread. Returns how
+    many. The executor's way of handling a ready subscription, the real-time plant's way of
+    reading /u at a tick, and the recorder's way of taking what its readers hold at a stop."""
     handled = 0
-    while True:
+    while limit is None or handled < limit:
         try:
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)

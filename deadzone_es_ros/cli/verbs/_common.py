@@ -165,4 +165,11 @@ def load_run(bag: str, verb: str, namespace: str | None = None):
         raise CliError(str(exc)) from None
     if run.warning:
         print(f"deadzone-es {verb}: warning: {run.warning}", file=sys.stderr)
+    conflicts = (run.run_metadata or {}).get("parameter_conflicts")
+    if conflicts:           # a graph whose nodes ran with different values (read from the nodes)
+        from ...io.bag import describe_conflicts
+
+        print(f"deadzone-es {verb}: warning: the graph's nodes disagree on {describe_conflicts(conflicts)}; "
+              "the run record (and this result) takes the first node's value (plant, controller, "
+              "extremum_seeker)", file=sys.stderr)
     return run

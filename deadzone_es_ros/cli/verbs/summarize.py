@@ -2,7 +2,9 @@
 
 Sample time, cost window and ES start come from the bag's ``deadzone_es_ros.run`` metadata;
 θ, δ̂ and J are the n-th messages of /theta, /delta_hat and /cost (step n). A truncated bag
-is summarised over its readable prefix, reported in ``stopped_reason``, and exits 1.
+is summarised over its readable prefix, reported in ``stopped_reason``, and exits 1. A bag
+whose run record was read from nodes that disagree on a parameter has ``parameter_conflicts``
+(``{name: {node: value}}``) in its summary, and a warning line says so.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ def main(args) -> int:
     run = load_run(args.bag, "summarize", namespace=args.namespace)
     summary = run_summary(run.signals, run.config, run.wall_time_s,
                           str(run.truncation) if run.truncation else None)
+    conflicts = (run.run_metadata or {}).get("parameter_conflicts")
+    if conflicts:        # the graph's nodes ran with different values: the summary says which
+        summary["parameter_conflicts"] = conflicts
     print(json.dumps(summary, indent=2, sort_keys=True), flush=True)     # the result first: then the file
     write_json(args.json, summary)
     if run.truncation:

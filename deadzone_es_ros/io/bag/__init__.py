@@ -20,7 +20,7 @@ from ..cdr import cdr_float64, clock_stamp_ns
 from .errors import BagError
 from .layout import (GRAPH_TOPICS, METADATA_VERSION, RECORDING_METADATA_NAME, ROS_DISTRO, ROSBAG2_METADATA_NAME,
                      RUN_METADATA_NAME, dump_yaml, mcap_file_name)
-from .provenance import git_revision, run_metadata_for
+from .provenance import describe_conflicts, git_revision, run_metadata_for, run_metadata_from_nodes
 from .qos import (DATA_QOS, INFINITE_DURATION, dump_qos_profiles, duration_dict, parse_qos_profiles,
                   qos_profile, spec_profile, topic_profiles)
 from .reader import BagMessage, BagReader, TopicInfo, Truncation, read_float_series
@@ -44,5 +44,5 @@ __all__ = ["RecordedRun", "load_recorded_run", "RUN_SIGNAL_TOPICS", "GRAPH_TOPIC
            "ROS_DISTRO", "BagError", "BagWriter", "BagReader", "BagMessage", "TopicInfo", "Truncation",
            "DATA_QOS", "INFINITE_DURATION", "duration_dict", "qos_profile", "spec_profile", "topic_profiles",
            "dump_qos_profiles", "parse_qos_profiles", "message_definition", "type_description_hash",
-           "run_metadata_for", "git_revision", "cdr_float64", "clock_stamp_ns", "read_float_series",
+           "run_metadata_for", "run_metadata_from_nodes", "describe_conflicts", "git_revision", "cdr_float64", "clock_stamp_ns", "read_float_series",
            "dump_yaml", "mcap_file_name"]

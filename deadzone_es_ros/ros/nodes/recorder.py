@@ -9,8 +9,21 @@ Parameters: ``bag_path`` (directory to create; default ``rosbag2_<date-time>``),
 (default: every graph topic, /clock included), ``run_metadata`` (JSON object stored as the
 ``deadzone_es_ros.run`` record), ``flush_period`` (s; at most this much is lost on SIGKILL),
 ``nice`` (0-19: every thread of the recorder below the control loop's; real-time runs use 10),
-``use_sim_time``. SIGINT/SIGTERM close the bag (summary, indexes, metadata.yaml) and exit 0.
-In lockstep the graph nodes wait for ``observers`` extra subscribers: this node is one.
+``use_sim_time``. A name that is neither one of these nor a graph node's parameter is refused
+(one line with "did you mean", exit 2), as the graph's nodes refuse theirs.
+
+Without ``run_metadata`` (``ros2 run deadzone_es_ros recorder``, ``graph_container --record``)
+the run record is read from the graph itself: each of ``plant``, ``controller`` and
+``extremum_seeker`` in the recorder's namespace is asked for its parameters through its
+parameter services (``list_parameters`` + ``get_parameters``, as ``ros2 param dump`` does) once
+it is up; composed in ``graph_container`` the nodes' parameters are read directly. A parameter
+two nodes hold with different values is listed in the record's ``parameter_conflicts`` (and
+``deadzone-es summarize``/``plot`` say so). So every bag of the graph summarises and plots.
+
+SIGINT/SIGTERM (like ``ros2 bag record``): stop at once, take what the DDS readers already hold
+(messages received but not yet handed to the recorder), close the bag (summary, indexes,
+metadata.yaml) and exit 0; messages published after the stop are not recorded. In lockstep the
+graph nodes wait for ``observers`` extra subscribers: this node is one.
 """
 
 from __future__ import annotations
@@ -33,14 +46,16 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from ...core.errors import ConfigError  # noqa: E402
-from ...core.parameters import check_parameters  # noqa: E402
+from ...core.parameters import RENAMED, SPECS, check_parameters  # noqa: E402
 from ...core.topology import BY_NAME, TOPICS  # noqa: E402
-from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, message_definition,  # noqa: E402
-                       qos_profile, run_metadata_for, topic_profiles, type_description_hash)
+from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, describe_conflicts,  # noqa: E402
+                       message_definition, qos_profile, run_metadata_for, run_metadata_from_nodes,
+                       topic_profiles, type_description_hash)
+from ...io.bag.provenance import GRAPH_NODES  # noqa: E402
 from ...io.cdr import clock_stamp_ns  # noqa: E402
 from ...io.parameter_files import load_parameter_files  # noqa: E402
 from ..environment import RECORDER_PROGRESS_FILE, REPORT_DIR_ENV  # noqa: E402
-from ..executor import make_executor  # noqa: E402
+from ..executor import make_executor, take_queued  # noqa: E402
 from ..guards import SequenceTracker, sequence_number  # noqa: E402
 from ..message_types import UnknownMessageType, message_class  # noqa: E402
 from ..qos import topic_qos  # noqa: E402
@@ -52,9 +67,68 @@ RECORDABLE_TOPICS: tuple[str, ...] = tuple(topic.name for topic in TOPICS)
 #: Every other policy is the topic's QoS of the topology table (all RELIABLE, /clock too, so
 #: every tick is recorded: recorded count = published count for every topic).
 READER_DEPTH = 10000
-#: After SIGINT/SIGTERM: at most this many seconds taking what is already queued (a recorder
-#: starved by a busy host may be thousands of messages behind); it stops after 0.5 s without one.
-DRAIN_S = 30.0
+#: The recorder's own parameters (every other name must be a graph node's: see unknown_parameters).
+RECORDER_PARAMETERS = ("bag_path", "topics", "run_metadata", "flush_period", "nice")
+#: Parameters every rclpy node has.
+ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
+#: Seconds between two looks at the graph's nodes for their parameters (steady clock).
+PARAMETER_POLL_S = 0.2
+
+
+def unknown_parameters(node: Node) -> list[str]:
+    """Names given to the recorder (``-p``, parameter files) that neither it nor any node of the
+    package declares: typos (``bag_pth``), or names of another package. A graph parameter is
+    accepted (one parameter file with a ``/**:`` section serves the whole graph)."""
+    known = set(RECORDER_PARAMETERS) | set(ROS_PARAMETERS) | set(SPECS) | set(RENAMED)
+    return sorted(name for name in getattr(node, "_parameter_overrides", {})
+                  if name not in known and not name.startswith("qos_overrides."))
+
+
+def unknown_parameter_error(unknown: list[str]) -> BagError:
+    import difflib
+
+    close = difflib.get_close_matches(unknown[0], [*RECORDER_PARAMETERS, *SPECS], n=1)
+    return BagError(f"parameter '{unknown[0]}' is unknown" + (f" (did you mean '{close[0]}'?)" if close else "")
+                    + (f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else "")
+                    + f"; the recorder's parameters: {', '.join(RECORDER_PARAMETERS)}")
+
+
+class ParameterQuery:
+    """All parameters of one remote node through its parameter services, without blocking:
+    :meth:`poll` (from a timer) sends ``list_parameters`` once the services are up, then
+    ``get_parameters`` of every name listed; ``values`` is the result (None until then)."""
+
+    def __init__(self, node: Node, remote: str):
+        from rclpy.parameter_client import AsyncParameterClient
+
+        self.remote = remote
+        self.client = AsyncParameterClient(node, remote)
+        self.names: list[str] | None = None
+        self.values: dict | None = None
+        self._future = None
+
+    def poll(self) -> bool:
+        """Advance the query; True once ``values`` holds the node's parameters."""
+        from rclpy.parameter import parameter_value_to_python
+
+        if self.values is not None:
+            return True
+        if self._future is None:
+            if not self.client.services_are_ready():
+                return False
+            self._future = (self.client.list_parameters() if self.names is None
+                            else self.client.get_parameters(self.names))
+            return False
+        if not self._future.done():
+            return False
+        result, self._future = self._future.result(), None
+        if result is None:                       # failed: ask again at the next poll
+            return False
+        if self.names is None:
+            self.names = sorted(result.result.names)
+            return False
+        self.values = {name: parameter_value_to_python(value) for name, value in zip(self.names, result.values)}
+        return True
 
 
 def _duration_ns(duration) -> int:
@@ -148,9 +222,12 @@ class Recorder(Node):
     """
 
     def __init__(self, intra_process=None, bag_path: str | None = None, run_metadata: dict | None = None,
-                 sim_time: bool | None = None):
+                 sim_time: bool | None = None, graph_nodes: dict | None = None):
         super().__init__("recorder")
         self.composed = bag_path is not None
+        unknown = unknown_parameters(self)
+        if unknown:                          # before anything is created: a typo records nowhere
+            raise unknown_parameter_error(unknown)
         from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
         default_path = time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
@@ -224,6 +301,12 @@ class Recorder(Node):
         self.bag = BagWriter(bag_path, flush_period_s=flush_period)
         if run is not None:
             self.bag.set_run_metadata(run)
+        #: node name -> its parameters as read from the graph (None: not read yet); only without a run record
+        self.node_parameters: dict[str, dict | None] = {}
+        self._queries: dict[str, ParameterQuery] = {}
+        self._parameters_source = "the nodes' parameter services"
+        self.stopped_by: str | None = None          # the signal that stopped a standalone recorder
+        self.in_flight_taken = 0
         self.stats = {topic: TopicStats() for topic in topics}
         self.received = 0
         self.failure: str | None = None
@@ -237,10 +320,46 @@ class Recorder(Node):
                 classes[topic], BY_NAME[topic].relative, self._callback_for(topic), qos, raw=True))
         #: table name -> the full name recorded in the bag
         self.full_names = {topic: sub.topic_name for topic, sub in zip(topics, self._recording_subscriptions)}
-        self._flush_timer = self.create_timer(flush_period / 2, self._flush,
-                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(flush_period / 2, self._flush, clock=steady)
+        self._query_timer = None
+        if run is None and graph_nodes is not None:      # composed: the nodes are objects of this process
+            self._parameters_source = "the composed nodes"
+            self.node_parameters = {name: {key: param.value for key, param in node.get_parameters_by_prefix("").items()}
+                                    for name, node in graph_nodes.items()}
+        elif run is None:
+            prefix = self.get_namespace().rstrip("/")
+            self.node_parameters = {name: None for name in GRAPH_NODES}
+            self._queries = {name: ParameterQuery(self, f"{prefix}/{name}") for name in GRAPH_NODES}
+            self._query_timer = self.create_timer(PARAMETER_POLL_S, self._query_nodes, clock=steady)
         self.get_logger().info(f"recording {len(topics)} topics to '{self.bag.path}'"
                                f"{' (simulated time)' if self.use_sim_time else ''}")
+
+    def _query_nodes(self) -> None:
+        """Timer: advance the parameter queries of the nodes not read yet; stop once all are."""
+        for name, query in list(self._queries.items()):
+            if query.poll():
+                self.node_parameters[name] = query.values
+                del self._queries[name]
+                self.get_logger().info(f"read {len(query.values)} parameters of {query.remote}")
+        if not self._queries and self._query_timer is not None:
+            self._query_timer.cancel()
+
+    def graph_run_metadata(self) -> dict | None:
+        """The run record read from the graph's nodes (None: none answered, or a record was given)."""
+        if not self.node_parameters:
+            return None
+        return run_metadata_from_nodes(self.node_parameters, self.get_namespace(), self._parameters_source)
+
+    def take_in_flight(self) -> int:
+        """At a stop: record what the DDS readers already hold (received, not yet taken), at most
+        one reader history each, without waiting for more. Returns how many."""
+        taken = 0
+        for sub in self._recording_subscriptions:
+            if hasattr(sub, "handle") and hasattr(sub, "msg_type"):     # an intra-process tap holds nothing
+                taken += take_queued(sub, drain=True, limit=READER_DEPTH)
+        self.in_flight_taken += taken
+        return taken
 
     def _callback_for(self, topic: str):
         def callback(data, info):       # two required arguments: rclpy then passes MessageInfo
@@ -362,13 +481,29 @@ class Recorder(Node):
         report = {topic: {"count": s.count, "max_gap_ms": round(s.max_gap_ns / 1e6, 3),
                           "sequence_gaps": s.sequence_gaps, "first_wall_ns": s.first_wall_ns,
                           "last_wall_ns": s.last_wall_ns} for topic, s in self.stats.items()}
+        run = self.graph_run_metadata()
+        notes = []
+        if run is not None:
+            if run["parameter_conflicts"]:
+                notes.append(f"the graph's nodes disagree on {describe_conflicts(run['parameter_conflicts'])}: "
+                             f"the run record takes the first node's value (plant, controller, extremum_seeker)")
+            if run["missing_nodes"]:
+                notes.append(f"no parameters from {', '.join(run['missing_nodes'])} (not up, or not answering)")
+        elif self.node_parameters:
+            notes.append("no parameters from any of the graph's nodes: the bag has no run record "
+                         "(deadzone-es summarize/plot need one; give run_metadata)")
+        recording = {
+            "topics": report,
+            "first_message_wall_ns": min(firsts) if firsts else None,
+            "last_message_wall_ns": max(lasts) if lasts else None,
+            "use_sim_time": self.use_sim_time,
+        }
+        if self.stopped_by is not None:
+            recording["stop"] = {"signal": self.stopped_by, "in_flight_taken": self.in_flight_taken}
         try:
-            self.bag.add_metadata(RECORDING_METADATA_NAME, {
-                "topics": report,
-                "first_message_wall_ns": min(firsts) if firsts else None,
-                "last_message_wall_ns": max(lasts) if lasts else None,
-                "use_sim_time": self.use_sim_time,
-            })
+            if run is not None:
+                self.bag.set_run_metadata(run)
+            self.bag.add_metadata(RECORDING_METADATA_NAME, recording)
         except BagError:
             self.bag.abandon()               # the disk failed: the flushed part stays readable
             raise
@@ -379,32 +514,40 @@ class Recorder(Node):
         for topic, entry in report.items():
             lines.append(f"  {topic}: {entry['count']} messages, max gap {entry['max_gap_ms']:.1f} ms, "
                          f"{entry['sequence_gaps']} lost (sequence gaps)")
+        lines += [f"  warning: {note}" for note in notes]
         # stderr, not the logger: after SIGINT/SIGTERM the context (and /rosout) is already shut down.
         print("[recorder] " + "\n".join(lines), file=sys.stderr, flush=True)
 
 
-def spin_until_signalled(node: Recorder, drain_s: float = DRAIN_S, quiet_s: float = 0.5) -> None:
-    """Spin until SIGINT/SIGTERM, then keep taking what is already queued (at most ``drain_s``,
-    stopping after ``quiet_s`` without a message): messages the graph published just before
-    it was signalled together with the recorder still reach the bag."""
+def spin_until_signalled(node: Recorder) -> str:
+    """Spin until SIGINT/SIGTERM, then stop at once as ``ros2 bag record`` does: take what the
+    DDS readers already hold (received before the stop, not yet taken) and no more. Returns the
+    signal's name; says on stderr that the recording stopped and what it took in flight."""
     stop = threading.Event()
+    received: list[str] = []
+
+    def on_signal(signum, _frame):
+        received.append(signal.Signals(signum).name)
+        stop.set()
+
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+        signal.signal(signum, on_signal)
     executor = make_executor(node.context, drain=True)
     executor.add_node(node)
-    while not stop.is_set():
-        executor.spin_once(timeout_sec=0.1)
-    deadline = time.monotonic() + drain_s
-    last_count, last_change = node.received, time.monotonic()
-    while time.monotonic() < deadline and time.monotonic() - last_change < quiet_s:
-        executor.spin_once(timeout_sec=0.02)
-        if node.received != last_count:
-            last_count, last_change = node.received, time.monotonic()
-    executor.remove_node(node)
+    try:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+    node.stopped_by = received[0]
+    taken = node.take_in_flight()
+    print(f"[recorder] {node.stopped_by}: recording stopped after {node.received} messages "
+          f"({taken} taken in flight); closing the bag", file=sys.stderr, flush=True)
+    return node.stopped_by
 
 
 def main(args=None) -> int:
-    # Our own SIGINT/SIGTERM handlers (not rclpy's): the context must stay up to drain the queues.
+    # Our own SIGINT/SIGTERM handlers (not rclpy's): the context must stay up to take what is in flight.
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:                       # e.g. a -p value that is not valid YAML
