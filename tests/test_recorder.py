@@ -472,6 +472,34 @@ def test_a_recorder_nice_out_of_range_is_one_line_and_exit_2(tmp_path, value):
     assert "parameter 'nice'" in out and "Traceback" not in out
 
 
+@pytest.mark.parametrize("given, suggestion", [("bag_pth", "bag_path"), ("topic", "topics"),
+                                               ("flush_perod", "flush_period")])
+def test_an_unknown_recorder_parameter_is_refused_in_one_line_with_did_you_mean(tmp_path, given, suggestion):
+    cmd = [os.path.join(BIN, "recorder"), "--ros-args", "-p", f"{given}:={tmp_path / 'bag'}"]
+    done = subprocess.run(cmd, env=ros_env(SIGNAL_DOMAIN), capture_output=True, text=True, cwd=tmp_path,
+                          timeout=60)
+    assert done.returncode == 2, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert lines == [f"recorder: error: parameter '{given}' is unknown (did you mean '{suggestion}'?); "
+                     "the recorder's parameters: bag_path, topics, run_metadata, flush_period, nice"]
+    assert os.listdir(tmp_path) == []                   # no ./rosbag2_<date> recorded instead
+
+
+def test_a_recorder_accepts_the_graphs_parameter_file(tmp_path):
+    """One file for the whole graph (a ``/**:`` section): its parameters are the nodes', not typos."""
+    recorder = start_recorder(tmp_path / "bag", SIGNAL_DOMAIN, "--params-file", PHYSICAL)
+    try:
+        deadline = time.monotonic() + DEADLINE_S
+        while not (tmp_path / "bag").exists():          # it got as far as creating its bag
+            assert recorder.poll() is None, recorder.communicate()[0]
+            assert time.monotonic() < deadline, "the recorder created no bag"
+            time.sleep(0.05)
+    finally:
+        os.killpg(recorder.pid, signal.SIGINT)
+        out, _ = recorder.communicate(timeout=DEADLINE_S)
+    assert recorder.returncode == 0, out
+
+
 def test_a_recorder_with_nice_runs_every_thread_at_that_nice_value(tmp_path):
     import time as _time
 

@@ -129,3 +129,63 @@ def test_a_bag_recorded_without_a_run_record_holds_what_each_node_ran_with(recor
     assert run["node_parameters"]["extremum_seeker"]["extremum_seeker.start_time"] == ES_START
     # what the graph's nodes declare, and no more (ROS's own use_sim_time is not a run parameter)
     assert "use_sim_time" not in run["parameters"] and run["parameters"]["sample_time"] == 0.01
+
+
+def test_a_bag_of_nodes_that_disagree_on_a_parameter_says_so_in_its_record_and_summary(tmp_path):
+    """The recorder asks each node through its parameter services, as a recorder started with
+    ``ros2 run`` does (stand-in nodes named plant, controller and extremum_seeker, in this
+    process): the controller runs with another sample time than the plant."""
+    import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import Float64
+
+    from deadzone_es_ros.ros.nodes.recorder import Recorder
+    from deadzone_es_ros.ros.qos import topic_qos
+
+    bag = tmp_path / "bag"
+    rclpy.init(domain_id=ros_domain(47), signal_handler_options=SignalHandlerOptions.NO)
+    nodes = []
+    try:
+        declared = {"plant": {"sample_time": 0.01, "mode": "lockstep", "plant.model": "physical"},
+                    "controller": {"sample_time": 0.02, "mode": "lockstep", "plant.model": "physical"},
+                    "extremum_seeker": {"sample_time": 0.01, "extremum_seeker.start_time": 0.0}}
+        for name, params in declared.items():
+            node = rclpy.create_node(name)
+            for key, value in params.items():
+                node.declare_parameter(key, value)
+            nodes.append(node)
+        recorder = Recorder(bag_path=str(bag), sim_time=True)    # no run record: it asks the nodes
+        nodes.append(recorder)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        pubs = [nodes[0].create_publisher(Float64, topic, topic_qos(topic))
+                for topic in ("/theta", "/delta_hat", "/cost", "/gradient")]
+        deadline = time.monotonic() + DEADLINE_S
+        while (any(v is None for v in recorder.node_parameters.values())
+               or any(p.get_subscription_count() < 1 for p in pubs)):
+            assert time.monotonic() < deadline, f"parameters read: {recorder.node_parameters}"
+            executor.spin_once(timeout_sec=0.05)
+        for k in range(5):
+            for pub in pubs:
+                pub.publish(Float64(data=float(k)))
+        while recorder.received < 5 * len(pubs):
+            assert time.monotonic() < deadline, f"recorded {recorder.received}"
+            executor.spin_once(timeout_sec=0.05)
+        recorder.close()
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    run = BagReader(bag).run_metadata()
+    assert run["parameter_conflicts"] == {"sample_time": {"plant": 0.01, "controller": 0.02, "extremum_seeker": 0.01}}
+    assert run["parameters"]["sample_time"] == 0.01              # the plant's: its loop took the samples
+    assert run["node_parameters"]["controller"]["sample_time"] == 0.02
+    done = _cli("summarize", str(bag), domain=ros_domain(47))
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["parameter_conflicts"] == run["parameter_conflicts"]
+    assert ("warning: the graph's nodes disagree on sample_time (plant 0.01, controller 0.02, "
+            "extremum_seeker 0.01)") in done.stderr

@@ -83,7 +83,10 @@ def run_metadata_from_nodes(node_parameters: Mapping[str, Mapping[str, Any]], na
 
 def describe_conflicts(conflicts: Mapping[str, Mapping[str, Any]], limit: int = 3) -> str:
     """One line: ``sample_time (plant 0.01, controller 0.02), …`` of a record's conflicts."""
-    parts = [f"{name} ({', '.join(f'{node} {value!r}' for node, value in values.items())})"
+    def ordered(values):            # the graph's order (a stored record's keys are sorted)
+        return sorted(values.items(), key=lambda item: (GRAPH_NODES + (item[0],)).index(item[0]))
+
+    parts = [f"{name} ({', '.join(f'{node} {value!r}' for node, value in ordered(values))})"
              for name, values in list(conflicts.items())[:limit]]
     more = len(conflicts) - limit
     return ", ".join(parts) + (f" and {more} more" if more > 0 else "")
