@@ -1,9 +1,9 @@
-"""``deadzone-es bench offline|graph|es|profile|restart``: simulator throughput, node-graph timing,
+"""``deadzone-es bench offline|graph|es|profile|restart|recorder-stop``: simulator throughput, node-graph timing,
 estimator convergence, where lockstep CPU goes, restart times."""
 
 from __future__ import annotations
 
-from ...benchmarks import es, graph, offline, profile, restart
+from ...benchmarks import es, graph, offline, profile, recorder_stop, restart
 
 HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
 
@@ -14,6 +14,8 @@ BENCHMARKS = {
     "graph": (graph, "3-node graph: lockstep steps/s, ping-pong RTT floor, real-time jitter and latency"),
     "profile": (profile, "where the CPU of a lockstep run goes, per process (py-spy)"),
     "restart": (restart, "how long a SIGKILLed plant, controller or seeker takes to rejoin the real-time loop"),
+    "recorder-stop": (recorder_stop, "how long a standalone recorder takes to stop on SIGINT while a real-time "
+                                     "graph runs, and what its bag holds"),
 }
 
 
