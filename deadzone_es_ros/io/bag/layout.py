@@ -32,8 +32,9 @@ def mcap_file_name(bag_dir: Path) -> str:
     return f"{Path(bag_dir).name}_0.mcap"
 
 
-class _PlainDumper(yaml.SafeDumper):
-    """YAML without anchors/aliases (rosbag2's yaml-cpp output has none)."""
+class _PlainDumper(getattr(yaml, "CSafeDumper", yaml.SafeDumper)):
+    """YAML without anchors/aliases (rosbag2's yaml-cpp output has none); libyaml's emitter where
+    PyYAML has it (the same text, ~10x faster: a bag's metadata is written when the recorder stops)."""
 
     def ignore_aliases(self, data):
         return True

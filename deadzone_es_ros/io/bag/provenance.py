@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 from pathlib import Path
@@ -10,8 +11,10 @@ from typing import Any, Mapping
 from ...core.topology import NODES as GRAPH_NODES
 
 
+@functools.lru_cache(maxsize=None)
 def git_revision(directory: str | os.PathLike | None = None) -> str:
-    """``git rev-parse HEAD`` of the package checkout, or 'unknown'."""
+    """``git rev-parse HEAD`` of the package checkout, or 'unknown'; asked once per process (the
+    revision of the code this process loaded; a recorder's stop does not wait for a git process)."""
     where = directory or Path(__file__).resolve().parent
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True,

@@ -49,7 +49,7 @@ from ...core.errors import ConfigError  # noqa: E402
 from ...core.parameters import RENAMED, SPECS, check_parameters  # noqa: E402
 from ...core.topology import BY_NAME, TOPICS  # noqa: E402
 from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, describe_conflicts,  # noqa: E402
-                       message_definition, qos_profile, run_metadata_for, run_metadata_from_nodes,
+                       git_revision, message_definition, qos_profile, run_metadata_for, run_metadata_from_nodes,
                        topic_profiles, type_description_hash)
 from ...io.bag.provenance import GRAPH_NODES  # noqa: E402
 from ...io.cdr import clock_stamp_ns  # noqa: E402
@@ -323,6 +323,8 @@ class Recorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(flush_period / 2, self._flush, clock=steady)
         self._query_timer = None
+        if run is None:          # the record is made at the stop: ask git now, not then
+            threading.Thread(target=git_revision, name="git-revision", daemon=True).start()
         if run is None and graph_nodes is not None:      # composed: the nodes are objects of this process
             self._parameters_source = "the composed nodes"
             self.node_parameters = {name: {key: param.value for key, param in node.get_parameters_by_prefix("").items()}
