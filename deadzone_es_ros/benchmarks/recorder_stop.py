@@ -1,9 +1,9 @@
 """``deadzone-es bench recorder-stop``: how long a standalone recorder takes to stop on SIGINT
 while a real-time graph runs (a running graph is never quiet), and what its bag holds.
 
-A real-time graph of the three nodes runs (the orchestrator's observer on every topic;
-``tilt_limit`` 10, so that a loop slowed by a loaded host goes on). For each
-repeat a recorder is started as ``ros2 run deadzone_es_ros recorder`` starts it (a bag path and
+For each repeat a fresh real-time graph of the three nodes runs (the orchestrator's observer on
+every topic; ``tilt_limit`` 10; a stop before which the robot fell, on a loaded host, is taken
+again) and a recorder is started as ``ros2 run deadzone_es_ros recorder`` starts it (a bag path and
 nothing else: its run record is read from the nodes' parameter services), left to record until
 ``--record-s`` seconds' worth of /theta samples are in its bag, then sent SIGINT (``--signal``).
 Printed per repeat, measured from the signal: **exit** (the process has exited, its bag closed),
@@ -66,11 +66,18 @@ def _bag_figures(bag: str) -> dict:
             "sequence_gaps": gaps, "complete": reader.truncation is None, "summarises": summarises}
 
 
-def _wait_for_theta(progress: str, count: int, proc: subprocess.Popen, timeout_s: float = 300.0) -> None:
+class PlantFell(RuntimeError):
+    """The loop ended (a loaded host slowed it until the robot fell): the stop is taken again."""
+
+
+def _wait_for_theta(progress: str, count: int, proc: subprocess.Popen, graph, timeout_s: float = 300.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise RuntimeError(f"the recorder exited {proc.returncode} before its stop")
+        plant = graph.process_of("plant")
+        if plant is not None and plant.poll() is not None:
+            raise PlantFell(f"the plant exited {plant.returncode}")
         try:
             with open(progress, encoding="utf-8") as fh:
                 if json.load(fh).get("/theta", 0) >= count:
@@ -81,30 +88,24 @@ def _wait_for_theta(progress: str, count: int, proc: subprocess.Popen, timeout_s
     raise RuntimeError(f"the recorder did not record {count} /theta samples within {timeout_s:g} s")
 
 
-def main(args) -> int:
-    _check(args)
-    from ..io.parameter_files import default_config_path
+def _one_stop(configs, work: str, name: str, record_s: float, signum: int) -> dict:
+    """A fresh real-time graph, a recorder started beside it, its stop; the row of figures."""
     from ..ros.environment import RECORDER_PROGRESS_FILE, REPORT_DIR_ENV
     from ..ros.orchestration.graph import Graph, find_executable
 
-    configs = args.config or [default_config_path()]
-    signum = getattr(signal, args.signal)
-    work = tempfile.mkdtemp(prefix="deadzone-recorder-stop-")
-    rows = []
-    # tilt_limit 10 (as bench restart): a loop slowed by a loaded host must not end the graph
-    with Graph(configs, {"simulation.t_end": 1e6, "tilt_limit": 10.0}, mode="realtime", log_dir=os.path.join(work, "graph"),
-               match_timeout=120.0) as graph:
-        samples = int(round(args.record_s / graph.sample_time))
-        for repeat in range(args.repeats):
-            bag = os.path.join(work, f"bag{repeat}")
-            reports = os.path.join(work, f"reports{repeat}")
-            os.makedirs(reports)
-            env = {**graph.environment(), REPORT_DIR_ENV: reports}
-            log = open(os.path.join(work, f"recorder{repeat}.log"), "w", encoding="utf-8")
+    bag = os.path.join(work, f"{name}.bag")
+    reports = os.path.join(work, f"{name}.reports")
+    os.makedirs(reports)
+    # tilt_limit 10 (as bench restart): a loop slowed by a loaded host goes on longer
+    with Graph(configs, {"simulation.t_end": 1e6, "tilt_limit": 10.0}, mode="realtime",
+               log_dir=os.path.join(work, f"{name}.graph"), match_timeout=120.0) as graph:
+        env = {**graph.environment(), REPORT_DIR_ENV: reports}
+        with open(os.path.join(work, f"{name}.recorder.log"), "w", encoding="utf-8") as log:
             proc = subprocess.Popen([find_executable("recorder"), "--ros-args", "-p", f"bag_path:={bag}"], env=env,
                                     stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
             try:
-                _wait_for_theta(os.path.join(reports, RECORDER_PROGRESS_FILE), samples, proc)
+                _wait_for_theta(os.path.join(reports, RECORDER_PROGRESS_FILE),
+                                int(round(record_s / graph.sample_time)), proc, graph)
                 start = time.monotonic()
                 os.killpg(proc.pid, signum)
                 status = proc.wait(timeout=120)
@@ -113,13 +114,31 @@ def main(args) -> int:
                 if proc.poll() is None:
                     os.killpg(proc.pid, signal.SIGKILL)
                     proc.wait()
-                log.close()
-            row = {"exit_s": round(exit_s, 4), "status": status, **_bag_figures(bag)}
-            rows.append(row)
-            print(f"stop {repeat + 1}: exit {exit_s * 1000:.0f} ms after {args.signal}, status {status}, "
-                  f"{row['messages']} messages ({row['in_flight_taken']} taken in flight), "
-                  f"{row['sequence_gaps']} sequence gaps, complete: {row['complete']}, "
-                  f"summarises: {row['summarises']}", flush=True)
+    return {"exit_s": round(exit_s, 4), "status": status, **_bag_figures(bag)}
+
+
+def main(args) -> int:
+    _check(args)
+    from ..io.parameter_files import default_config_path
+
+    configs = args.config or [default_config_path()]
+    signum = getattr(signal, args.signal)
+    work = tempfile.mkdtemp(prefix="deadzone-recorder-stop-")
+    rows, fell = [], 0
+    while len(rows) < args.repeats:
+        try:
+            row = _one_stop(configs, work, f"stop{len(rows) + 1}-{fell}", args.record_s, signum)
+        except PlantFell as exc:
+            fell += 1
+            print(f"({exc} before the stop: the robot fell on this loaded host; again)", flush=True)
+            if fell > 3 * args.repeats:
+                raise RuntimeError("the robot fell before every stop: the host is too loaded") from None
+            continue
+        rows.append(row)
+        print(f"stop {len(rows)}: exit {row['exit_s'] * 1000:.0f} ms after {args.signal}, status {row['status']}, "
+              f"{row['messages']} messages ({row['in_flight_taken']} taken in flight), "
+              f"{row['sequence_gaps']} sequence gaps, complete: {row['complete']}, "
+              f"summarises: {row['summarises']}", flush=True)
     times = [r["exit_s"] for r in rows]
     load = os.getloadavg()
     summary = {"signal": args.signal, "repeats": args.repeats, "record_s": args.record_s,
