@@ -144,8 +144,9 @@ def main(args) -> int:
     summary = {"signal": args.signal, "repeats": args.repeats, "record_s": args.record_s,
                "exit_s_median": round(statistics.median(times), 4), "exit_s_max": round(max(times), 4),
                "load_average_1min": round(load[0], 2), "stops": rows}
-    print(f"recorder stop on {args.signal} with a real-time graph running: median {summary['exit_s_median'] * 1000:.0f} ms,"
-          f" worst {summary['exit_s_max'] * 1000:.0f} ms over {args.repeats} stops (load average {load[0]:.2f})")
+    print(f"recorder stop on {args.signal} with a real-time graph running: "
+          f"median {summary['exit_s_median'] * 1000:.0f} ms, worst {summary['exit_s_max'] * 1000:.0f} ms "
+          f"over {args.repeats} stops (load average {load[0]:.2f})")
     if args.json:
         from ..cli.verbs._common import write_json
 

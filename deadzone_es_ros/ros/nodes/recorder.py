@@ -46,7 +46,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from ...core.errors import ConfigError  # noqa: E402
-from ...core.parameters import RENAMED, SPECS, check_parameters  # noqa: E402
+from ...core.parameters import SPECS, check_parameters  # noqa: E402
 from ...core.topology import BY_NAME, TOPICS  # noqa: E402
 from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, describe_conflicts,  # noqa: E402
                        git_revision, message_definition, qos_profile, run_metadata_for, run_metadata_from_nodes,
@@ -69,19 +69,18 @@ RECORDABLE_TOPICS: tuple[str, ...] = tuple(topic.name for topic in TOPICS)
 READER_DEPTH = 10000
 #: The recorder's own parameters (every other name must be a graph node's: see unknown_parameters).
 RECORDER_PARAMETERS = ("bag_path", "topics", "run_metadata", "flush_period", "nice")
-#: Parameters every rclpy node has.
-ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
 #: Seconds between two looks at the graph's nodes for their parameters (steady clock).
 PARAMETER_POLL_S = 0.2
 
 
 def unknown_parameters(node: Node) -> list[str]:
     """Names given to the recorder (``-p``, parameter files) that neither it nor any node of the
-    package declares: typos (``bag_pth``), or names of another package. A graph parameter is
-    accepted (one parameter file with a ``/**:`` section serves the whole graph)."""
-    known = set(RECORDER_PARAMETERS) | set(ROS_PARAMETERS) | set(SPECS) | set(RENAMED)
-    return sorted(name for name in getattr(node, "_parameter_overrides", {})
-                  if name not in known and not name.startswith("qos_overrides."))
+    package declares (:func:`..parameters.unknown_overrides`, the nodes' rule): typos
+    (``bag_pth``), or names of another package. A graph parameter is accepted (one parameter
+    file with a ``/**:`` section serves the whole graph)."""
+    from ..parameters import unknown_overrides
+
+    return [name for name in unknown_overrides(node) if name not in RECORDER_PARAMETERS]
 
 
 def unknown_parameter_error(unknown: list[str]) -> BagError:
