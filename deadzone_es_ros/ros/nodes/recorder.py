@@ -21,8 +21,9 @@ two nodes hold with different values is listed in the record's ``parameter_confl
 ``deadzone-es summarize``/``plot`` say so). So every bag of the graph summarises and plots.
 
 SIGINT/SIGTERM (like ``ros2 bag record``): stop at once, take what the DDS readers already hold
-(messages received but not yet handed to the recorder), close the bag (summary, indexes,
-metadata.yaml) and exit 0; messages published after the stop are not recorded. In lockstep the
+(messages received but not yet handed to the recorder) and what is still arriving of the
+messages published before the signal (DDS source timestamp; at most 0.5 s), close the bag
+(summary, indexes, metadata.yaml) and exit 0; messages published after the stop are not recorded. In lockstep the
 graph nodes wait for ``observers`` extra subscribers: this node is one.
 """
 
@@ -71,6 +72,12 @@ READER_DEPTH = 10000
 RECORDER_PARAMETERS = ("bag_path", "topics", "run_metadata", "flush_period", "nice")
 #: Seconds between two looks at the graph's nodes for their parameters (steady clock).
 PARAMETER_POLL_S = 0.2
+#: After SIGINT/SIGTERM: messages published before the stop (DDS source timestamp) that are still
+#: arriving (a recorder behind a loaded host) are taken until none has come for IN_FLIGHT_QUIET_S,
+#: at most IN_FLIGHT_CAP_S; those published after it are not recorded, so a running graph (never
+#: quiet) does not hold the stop up.
+IN_FLIGHT_QUIET_S = 0.1
+IN_FLIGHT_CAP_S = 0.5
 
 
 def unknown_parameters(node: Node) -> list[str]:
@@ -305,7 +312,9 @@ class Recorder(Node):
         self._queries: dict[str, ParameterQuery] = {}
         self._parameters_source = "the nodes' parameter services"
         self.stopped_by: str | None = None          # the signal that stopped a standalone recorder
+        self.stop_wall_ns: int | None = None        # ... and when: what was published later is not recorded
         self.in_flight_taken = 0
+        self.dropped_after_stop = 0
         self.stats = {topic: TopicStats() for topic in topics}
         self.received = 0
         self.failure: str | None = None
@@ -354,12 +363,11 @@ class Recorder(Node):
 
     def take_in_flight(self) -> int:
         """At a stop: record what the DDS readers already hold (received, not yet taken), at most
-        one reader history each, without waiting for more. Returns how many."""
+        one reader history each, without waiting for more. Returns how many were handled."""
         taken = 0
         for sub in self._recording_subscriptions:
             if hasattr(sub, "handle") and hasattr(sub, "msg_type"):     # an intra-process tap holds nothing
                 taken += take_queued(sub, drain=True, limit=READER_DEPTH)
-        self.in_flight_taken += taken
         return taken
 
     def _callback_for(self, topic: str):
@@ -452,6 +460,12 @@ class Recorder(Node):
 
     def on_message(self, topic: str, data: bytes, info: dict | None) -> None:
         wall_ns = time.time_ns()
+        if self.stop_wall_ns is not None:       # stopping: only what was published before the stop
+            source_ns = (info or {}).get("source_timestamp")
+            if source_ns and source_ns > self.stop_wall_ns:
+                self.dropped_after_stop += 1
+                return
+            self.in_flight_taken += 1
         if not self.bag.has_topic(self.full_names[topic]):
             self._register(topic)
         sequence = sequence_number(info)
@@ -500,7 +514,9 @@ class Recorder(Node):
             "use_sim_time": self.use_sim_time,
         }
         if self.stopped_by is not None:
-            recording["stop"] = {"signal": self.stopped_by, "in_flight_taken": self.in_flight_taken}
+            recording["stop"] = {"signal": self.stopped_by, "wall_ns": self.stop_wall_ns,
+                                 "in_flight_taken": self.in_flight_taken,
+                                 "published_after_stop_not_recorded": self.dropped_after_stop}
         try:
             if run is not None:
                 self.bag.set_run_metadata(run)
@@ -520,15 +536,18 @@ class Recorder(Node):
         print("[recorder] " + "\n".join(lines), file=sys.stderr, flush=True)
 
 
-def spin_until_signalled(node: Recorder) -> str:
-    """Spin until SIGINT/SIGTERM, then stop at once as ``ros2 bag record`` does: take what the
-    DDS readers already hold (received before the stop, not yet taken) and no more. Returns the
-    signal's name; says on stderr that the recording stopped and what it took in flight."""
+def spin_until_signalled(node: Recorder, quiet_s: float = IN_FLIGHT_QUIET_S, cap_s: float = IN_FLIGHT_CAP_S) -> str:
+    """Spin until SIGINT/SIGTERM, then stop as ``ros2 bag record`` does, at once: take what the
+    DDS readers already hold and what is still arriving of the messages published before the
+    signal (their DDS source timestamp; until none has come for ``quiet_s``, at most ``cap_s``);
+    a message published after it is not recorded. Returns the signal's name; says on stderr
+    that the recording stopped and how many messages it took in flight."""
     stop = threading.Event()
-    received: list[str] = []
+    received: list[tuple[str, int]] = []
 
     def on_signal(signum, _frame):
-        received.append(signal.Signals(signum).name)
+        if not received:
+            received.append((signal.Signals(signum).name, time.time_ns()))
         stop.set()
 
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -538,12 +557,18 @@ def spin_until_signalled(node: Recorder) -> str:
     try:
         while not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
+        node.stopped_by, node.stop_wall_ns = received[0]
+        node.take_in_flight()
+        start = last = time.monotonic()
+        while time.monotonic() - last < quiet_s and time.monotonic() - start < cap_s:
+            before = node.in_flight_taken
+            executor.spin_once(timeout_sec=quiet_s / 4)
+            if node.in_flight_taken != before:
+                last = time.monotonic()
     finally:
         executor.remove_node(node)
-    node.stopped_by = received[0]
-    taken = node.take_in_flight()
     print(f"[recorder] {node.stopped_by}: recording stopped after {node.received} messages "
-          f"({taken} taken in flight); closing the bag", file=sys.stderr, flush=True)
+          f"({node.in_flight_taken} taken in flight); closing the bag", file=sys.stderr, flush=True)
     return node.stopped_by
 
 
