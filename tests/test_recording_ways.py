@@ -86,6 +86,9 @@ def recorded(request, tmp_path_factory):
         result = graph.stop()
     assert why == "done", graph.log_tails()
     assert result.exit_codes["recorder"] == 0, result.logs["recorder"][-3000:]
+    # it knows the run's length from the plant's parameters: it says when every step is in
+    steps = int(round(T_END / 0.01))
+    assert f"all {steps} steps of the run recorded (/theta)" in result.logs["recorder"]
     return way, bag
 
 

@@ -315,6 +315,8 @@ class Recorder(Node):
         self.stop_wall_ns: int | None = None        # ... and when: what was published later is not recorded
         self.in_flight_taken = 0
         self.dropped_after_stop = 0
+        self._given_parameters = (run or {}).get("parameters") if run is not None else None
+        self._told_complete = False
         self.stats = {topic: TopicStats() for topic in topics}
         self.received = 0
         self.failure: str | None = None
@@ -483,6 +485,28 @@ class Recorder(Node):
             self._fail(exc)
         self.received += 1
         self.stats[topic].on_message(wall_ns, sequence)
+        if topic == "/theta" and not self._told_complete:
+            self._say_if_complete()
+
+    def run_steps(self) -> int | None:
+        """The N steps of a lockstep run (its parameters: given, or the plant's), else None."""
+        from ...core.config import steps_for
+
+        params = self._given_parameters if self._given_parameters is not None else self.node_parameters.get("plant")
+        try:
+            if not params or params.get("mode", "lockstep") != "lockstep":
+                return None
+            return steps_for(float(params["simulation.t_end"]), float(params.get("sample_time", 0.01)))
+        except (KeyError, TypeError, ValueError, ZeroDivisionError):
+            return None
+
+    def _say_if_complete(self) -> None:
+        """Lockstep: one line once every step's θ is in the bag (a recorder behind a loaded host can
+        trail the plant's "experiment complete" by seconds: stop it after this line)."""
+        steps = self.run_steps()
+        if steps is not None and self.stats["/theta"].count >= steps:
+            self._told_complete = True
+            self.get_logger().info(f"all {steps} steps of the run recorded (/theta): the recording can be stopped")
 
     def close(self) -> None:
         """Register silent topics, store the reception report and close the bag."""
