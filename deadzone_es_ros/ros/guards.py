@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import time
 
+from ..core.input_streams import StreamPolicy
+
 
 class SequenceTracker:
     """Counts the messages of one topic and the gaps in their DDS publication sequence numbers.
@@ -44,10 +46,20 @@ class SequenceCheck(SequenceTracker):
         super().__init__()
         self._logger = node.get_logger()
         self.topic = topic
+        self.stream = None       # the input stream (InputGate's ident) of the last message
 
     def __call__(self, info) -> int:
-        """Register one message (``info`` = rclpy MessageInfo); return its index (0-based)."""
+        """Register one message (``info`` = rclpy MessageInfo); return its index (0-based).
+
+        A message :class:`InputGate` says is of another stream than the last one (a failover to
+        another publisher) starts a new count: the numbers it skips were never this stream's, or
+        were refused, not lost."""
         sequence = sequence_number(info)
+        stream = info.get("input_stream") if isinstance(info, dict) else None
+        if stream != self.stream:
+            if self.stream is not None:
+                self.last = None
+            self.stream = stream
         missing = self.register(sequence)
         if missing:
             self._logger.warning(f"{self.topic}: {missing} message(s) missing before #{sequence}")
@@ -92,53 +104,52 @@ class NanGuard:
 
 
 class InputGate:
-    """Decides which messages of one input a node acts on.
+    """Decides which messages of one input a node acts on; the thin rclpy adapter of
+    :class:`deadzone_es_ros.core.input_streams.StreamPolicy` (real time).
 
     * Lockstep: only the next publication sequence number of the publisher it follows, so a
       stray or duplicate message (``ros2 topic pub --once /u …``, a replay) never shifts the
       step count: steps are identified by sequence, not by counting arrivals.
-    * Real time: only from one live publisher. Two live ones (a stray plant, a replay left
-      running) make the node refuse the input and hold safe until one is gone; the publishers
-      are named in the log, once. "Live" is read from the sequence numbers: a publisher that
-      restarted begins a new sequence and the old one never continues, while two publishers
-      interleave theirs. So a crashed publisher that discovery still counts (until its lease
-      expires) does not keep its restarted successor out. A new sequence that begins while the
-      current one was heard within ``live_s`` is a second publisher from its first message (a
-      ``ros2 topic pub --once`` is never obeyed): a restart takes longer. The number where the previous
-      sequence stopped is forgotten once it has been silent ``forget_s``: a successor whose
-      numbers pass it later is no second publisher.
+    * Real time: the stream it follows, while that stream stays valid and on time (a valid
+      sample within ``stop_s``); another publisher's messages are refused and counted, and the
+      newcomer is named in the log once. It fails over to another stream only when the followed
+      one stopped (a crashed controller's restarted successor, a standby), and says so. Holding
+      safe while nothing is followed is the node's own watchdog's business.
+
+    ``admit(info, *values)``: ``values`` are the message's samples; when given, a stream that
+    sends only samples ``valid`` refuses (NaN) counts as stopped, and is no failover target.
+    Each admitted message's ``info`` (a dict) gets ``input_stream``, the ident of its stream, so
+    that :class:`SequenceCheck` counts gaps per stream (a failover is no loss).
     """
 
     def __init__(self, node, topic: str, lockstep: bool, hold: str, forget_s: float = 5.0,
-                 clock=time.monotonic, live_s: float = 0.1):
+                 clock=time.monotonic, live_s: float = 0.1, valid=math.isfinite):
         self._node = node
         self.topic = topic
         self.lockstep = lockstep
         self.hold = hold
         self.subscription = None       # set once the node created it
         self.refused = 0
-        self.conflict = False
-        self.forget_s = forget_s
-        self.live_s = live_s
+        self.failovers = 0
+        self.valid = valid
+        self.policy = StreamPolicy(stop_s=live_s, forget_s=forget_s)
         self._clock = clock
-        self._last: int | None = None
-        self._last_at = 0.0                        # when the current sequence was last heard of
-        self._switched_from: int | None = None     # where the previous sequence stopped
-        self._switched_at = 0.0                    # when the previous sequence was last heard of
+        self._last: int | None = None              # lockstep: the last sequence number admitted
+        self._names_at_first: set[str] = set()     # the publishers discovery knew of at the first message
         self.heard = False                         # a message admitted yet (said once in the log)
 
-    def admit(self, info) -> bool:
+    def admit(self, info, *values) -> bool:
         """Whether the node acts on this message (see the class); the first one admitted is said
         in the log, so a restart's rejoining can be read from it (``bench restart``)."""
-        admitted = self._admit(info)
+        admitted = self._admit(info, values)
         if admitted and not self.heard:
             self.heard = True
             self._node.get_logger().info(f"{self.topic}: first message received")
         return admitted
 
-    def _admit(self, info) -> bool:
+    def _admit(self, info, values) -> bool:
+        sequence = sequence_number(info)
         if self.lockstep:
-            sequence = sequence_number(info)
             if sequence and self._last is not None and sequence != self._last + 1:
                 self._refuse(f"publication #{sequence} is not the next of the loop (#{self._last + 1}): "
                              "a second publisher or a duplicate; ignored")
@@ -146,47 +157,52 @@ class InputGate:
             if sequence:
                 self._last = sequence
             return True
-        publishers = self.subscription.get_publisher_count() if self.subscription is not None else 1
-        sequence = sequence_number(info)
-        now = self._clock()
-        if self._switched_from is not None and now - self._switched_at > self.forget_s:
-            self._switched_from = None             # the previous sequence ended long ago
-        if publishers <= 1:
-            if self.conflict:
-                self.conflict = False
-                self._node.get_logger().warning(f"{self.topic}: one publisher again; input accepted")
-            self._last, self._last_at, self._switched_from = sequence, now, None
-            return True
-        if not self.conflict and sequence:
-            if self._last is None or sequence > self._last:
-                interleaved = self._switched_from is not None and sequence == self._switched_from + 1
-                if not interleaved:
-                    self._last = sequence
-                    self._last_at = now
-                    return True
-            elif now - self._last_at >= self.live_s:   # a new sequence after a silence: a restart
-                self._switched_from, self._switched_at = self._last, self._last_at
-                self._last, self._last_at = sequence, now
-                return True
-            # else a new sequence while the current one was heard just now: a second publisher
-        if not self.conflict:
-            self.conflict = True
-            names = self.publisher_names()
-            self._refuse(f"{publishers} publishers ({names}): input refused, {self.hold}, until one is gone")
-        else:
+        valid = all(self.valid(v) for v in values)
+        decision = self.policy.decide(sequence, self._clock(), valid)
+        logger = self._node.get_logger()
+        for gone in self.policy.forgotten:
+            if gone.said:
+                logger.info(f"{self.topic}: the other publisher has been silent for {self.policy.forget_s:g} s "
+                            f"({gone.refused} message(s) of it refused)")
+        if decision.event == "first":
+            self._names_at_first = set(self._names())
+        elif decision.event == "newcomer":
+            logger.warning(f"{self.topic}: another publisher ({self.newcomer_names()}) is sending: its "
+                           "messages are refused while the one followed stays valid and on time")
+        elif decision.event == "failover":
+            self.failovers += 1
+            logger.warning(f"{self.topic}: the publisher followed sent no valid sample for "
+                           f"{decision.silent_s:.3f} s: following the other one now "
+                           f"({decision.stream.count} message(s) of it heard)")
+        if not decision.admit:
             self.refused += 1
-        return False
+            return False
+        if decision.stream is not None and isinstance(info, dict):
+            info["input_stream"] = decision.stream.ident
+        return True
 
-    def publisher_names(self) -> str:
+    def _names(self) -> list[str]:
         """The publishers' node names as discovery knows them (it may not know all yet: rclpy
         then fails to convert the half-known endpoint)."""
+        if self.subscription is None:
+            return []
         try:
             infos = self._node.get_publishers_info_by_topic(self.subscription.topic_name)
         except (TypeError, RuntimeError):
-            return "names not yet discovered"
-        return ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos) or "names not yet discovered"
+            return []
+        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos]
+
+    def publisher_names(self) -> str:
+        return ", ".join(self._names()) or "names not yet discovered"
+
+    def newcomer_names(self) -> str:
+        """The publishers discovery knows now and did not know at the first message (all of them
+        when it cannot tell)."""
+        names = self._names()
+        new = [n for n in names if n not in self._names_at_first]
+        return ", ".join(new or names) or "name not yet discovered"
 
     def _refuse(self, why: str) -> None:
         self.refused += 1
-        if self.refused == 1 or self.refused % 1000 == 0 or self.conflict:
+        if self.refused == 1 or self.refused % 1000 == 0:
             self._node.get_logger().error(f"{self.topic}: {why}")

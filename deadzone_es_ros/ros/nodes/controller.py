@@ -135,7 +135,7 @@ class ControllerNode(Node):
             self.publish_u(self.deltas.popleft())
 
     def on_delta(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
-        if not self.gate_delta.admit(info):
+        if not self.gate_delta.admit(info, msg.data):
             return
         self.seq_delta(info)
         if self.guard_delta.accept(msg.data):
@@ -149,7 +149,7 @@ class ControllerNode(Node):
         self.try_publish()
 
     def on_measurement(self, msg: JointState, info):       # two required arguments: rclpy passes MessageInfo
-        if not self.gate_meas.admit(info):
+        if not self.gate_meas.admit(info, *msg.position):
             return
         self.seq_meas(info)
         values = list(msg.position)

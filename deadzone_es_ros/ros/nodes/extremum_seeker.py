@@ -121,7 +121,7 @@ class ExtremumSeekerNode(Node):
                 f"{float(self.seeker.delta_hat[0]):.6g} until {self.seeker.refill} fresh samples have arrived")
 
     def on_theta(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
-        if not self.gate_theta.admit(info):
+        if not self.gate_theta.admit(info, msg.data):
             return
         self.seq_theta(info)
         if not self.ready and self.mode == "lockstep":    # real time: answer whatever arrives

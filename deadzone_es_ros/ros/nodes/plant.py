@@ -190,11 +190,7 @@ class PlantNode(Node):
             self.on_u(msg, info)
 
     def on_u(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
-        if not self.u_gate.admit(info):
-            if self.mode == "realtime":
-                with self._u_lock:
-                    self.u_last = 0.0      # two controllers: neither is obeyed, the motor is off
-                    self._last_u_s = None
+        if not self.u_gate.admit(info, msg.data):    # another publisher's u: refused, never applied
             return
         self.u_seq(info)
         value = msg.data
