@@ -16,8 +16,8 @@ def _cli(*args, cwd=None):
                           timeout=300, cwd=cwd)
 
 
-def _one_line_exit_2(proc, *words):
-    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+def _one_line_exit_2(proc, *words, code=2):
+    assert proc.returncode == code, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     for word in words:
         assert word in proc.stderr, proc.stderr
@@ -155,7 +155,7 @@ def test_simulate_on_a_full_disk_keeps_its_summary_and_leaves_no_half_written_fi
     out = tmp_path / "out"
     proc = _cli_on_a_full_disk(300_000, "simulate", "--t-end", "100", "--out", str(out),
                                "--json", str(tmp_path / "s.json"))
-    _one_line_exit_2(proc, "--out")
+    _one_line_exit_2(proc, "--out", code=1)          # the input was fine: the output failed (exit 1)
     printed = json.loads(proc.stdout)
     assert json.loads((tmp_path / "s.json").read_text()) == printed          # --json first: it fit
     assert not (out / "series.csv").exists() and not list(out.glob(".*partial*")), sorted(out.iterdir())
@@ -167,7 +167,7 @@ def test_run_keeps_its_result_when_its_plot_cannot_be_written(tmp_path):
 
     proc = _cli_on_a_full_disk(40_000, "run", "--t-end", "2", "--out", str(tmp_path / "out"),
                                "--json", str(tmp_path / "r.json"), "--log-dir", str(tmp_path / "logs"))
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr      # (progress lines before)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr      # (progress lines before)
     assert proc.stderr.strip().splitlines()[-1].startswith("deadzone-es run: error: cannot write into --out")
     # (the limit also fails Fast DDS's shared-memory segments, which it reports on stdout first)
     printed = json.loads(proc.stdout[proc.stdout.find("\n{") + 1:] if not proc.stdout.startswith("{") else proc.stdout)

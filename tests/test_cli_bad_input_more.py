@@ -1,5 +1,5 @@
-"""More bad input (review findings): one line naming the problem, exit status 2, no traceback,
-no lost result — study and identify outputs, identify's CSV input, malformed bag records."""
+"""More bad input (review findings): one line naming the problem, exit status 2 (1 for an output
+that could not be written after the work: a full disk), no traceback, no lost result — study and identify outputs, identify's CSV input, malformed bag records."""
 
 import json
 import os
@@ -42,7 +42,7 @@ def _one_line(proc, code, *words):
 
 def test_study_prints_its_table_before_an_output_write_fails(tmp_path):
     proc = _cli("study", "K", "--t-end", "5", "--out", tmp_path / "d", fsize=5000)
-    _one_line(proc, 2, "cannot write", "study.png", "File too large")
+    _one_line(proc, 1, "cannot write", "study.png", "File too large")
     assert proc.stdout.startswith("| K | final δ̂") and len(proc.stdout.splitlines()) == 2 + 5, proc.stdout
 
 
@@ -83,7 +83,7 @@ def test_identify_refuses_an_unknown_plot_format_before_any_work(tmp_path, ident
 def test_identify_writes_its_json_before_a_plot_write_fails(tmp_path, identification_csv):
     proc = _cli("identify", identification_csv, "--out", tmp_path / "m.yaml", "--plot", tmp_path / "m.png",
                 "--json", tmp_path / "m.json", fsize=20000)
-    _one_line(proc, 2, "cannot write --plot", "File too large")
+    _one_line(proc, 1, "cannot write --plot", "File too large")
     assert "VAF on the held-out part" in proc.stdout
     assert json.loads((tmp_path / "m.json").read_text())["order"] == 4
     assert "design_model: identified" in (tmp_path / "m.yaml").read_text()

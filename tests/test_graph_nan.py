@@ -1,6 +1,7 @@
 """Bad samples on the graph's inputs: non-finite or implausible values from an input's only
 publisher are rejected and never reach u or δ̂; a second publisher on an input (a stray node,
-``ros2 topic pub``) is refused in real time and can never shift the lockstep step count."""
+``ros2 topic pub``) is refused in real time while the one followed stays valid and on time, and
+can never shift the lockstep step count."""
 
 import numpy as np
 import pytest
@@ -114,10 +115,8 @@ def test_nan_delta_and_measurement_are_rejected_and_u_stays_finite(graph):
     assert np.all(np.isfinite(result.observed.series("u"))) and result.exit_codes == {"controller": 0}
 
 
-def test_a_second_publisher_on_u_is_refused_in_real_time_until_it_is_gone(graph):
+def test_a_second_publisher_on_u_is_refused_and_the_followed_one_still_applied(graph):
     """The plant alone at rest (x(0) = 0, u inside the dead-zone: θ stays 0 whatever it applies)."""
-    from std_msgs.msg import Float64
-
     g = graph({"simulation.t_end": 1000.0, "physical.initial_state": [0.0, 0.0, 0.0, 0.0]},
               mode="realtime", nodes=("plant",), observers=0)
     u = _publisher(g, "/u")
@@ -125,17 +124,46 @@ def test_a_second_publisher_on_u_is_refused_in_real_time_until_it_is_gone(graph)
     wait_for(lambda: g.observer.count("/theta") >= 10, what="the plant stepping")
     stray = _Stray(g, "/u", readers=2)            # the plant and the observer
     # both publishers go on (1.0 is inside the dead-zone too: θ stays 0 whatever is applied)
-    _stream_until(g, "plant", "/u: 2 publishers (", (stray.publisher, 1.0), (u, 0.5))
+    _stream_until(g, "plant", "/u: another publisher (", (stray.publisher, 1.0), (u, 0.5))
     stray.close()
-
-    def accepted_again():
-        u.publish(Float64(data=0.5))
-        return "/u: one publisher again" in g.log_text("plant")
-    wait_for(accepted_again, what="the plant accepting /u again", poll=0.2)
     result = g.stop()
     assert result.exit_codes == {"plant": 0}, result.logs
-    assert result.reports["plant"]["refused_u"] >= 1      # (the names are whatever discovery knows by then)
+    assert result.reports["plant"]["refused_u"] >= 1
+    assert "input refused" not in result.logs["plant"]             # (its u is no stream: the watchdog may trip)
     assert np.all(result.observed.series("theta") == 0.0)
+
+
+def test_a_stray_u_publisher_for_1_s_never_tips_the_balancing_robot(graph):
+    """Issue 21.3: a second process publishes NaN and valid values on /u for 1 s while the robot
+    balances in real time. The plant keeps following the controller, refuses the stray's
+    messages (counted, the newcomer named once) and the robot never reaches the tilt limit."""
+    import time
+
+    from std_msgs.msg import Float64
+
+    # a watchdog of 1 s: a loaded host may stall the controller for more than the default 0.1 s,
+    # and that motor-off is not what this test is about
+    g = graph({"simulation.t_end": 1000.0, "command_timeout": 1.0}, mode="realtime")
+    wait_for(lambda: g.observer.count("/theta") >= 200, timeout=120, what="the robot balancing for 200 steps")
+    stray = _Stray(g, "/u", readers=2)            # the plant and the observer
+    sent, until = 0, time.monotonic() + 1.0
+    while time.monotonic() < until:               # the stray process stays alive 1 s
+        stray.publisher.publish(Float64(data=float("nan") if sent % 2 else 2.0))
+        sent += 1
+        time.sleep(0.01)
+    stray.close()
+    count = g.observer.count("/theta")
+    wait_for(lambda: g.observer.count("/theta") >= count + 200 or g.processes["plant"].poll() is not None,
+             timeout=120, what="200 more steps after the stray one is gone")
+    result = g.stop()
+    assert result.exit_codes == {"plant": 0, "controller": 0, "extremum_seeker": 0}, g.log_tails()
+    theta = result.observed.series("theta")
+    assert np.max(np.abs(theta)) < 1.0                 # tilt_limit (physical.yaml's default)
+    plant = result.reports["plant"]
+    assert plant["refused_u"] >= 1 and plant["watchdog_trips"] == 0, plant
+    said = [line for line in result.logs["plant"].splitlines() if "another publisher" in line]
+    assert len(said) == 1 and "stray_publisher" in said[0], said
+    assert "input refused" not in result.logs["plant"]
 
 
 def test_a_stray_u_never_shifts_the_lockstep_step_count(graph):

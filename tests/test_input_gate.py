@@ -125,6 +125,19 @@ def test_a_stray_publisher_is_refused_while_the_followed_one_is_always_admitted(
     assert not _lines(gate, "error")
 
 
+def test_a_newcomer_discovery_has_not_named_yet_is_named_once_it_has():
+    gate, clock = _gate(publishers=2)
+    gate._node.publishers = ("controller",)
+    _feed(gate, clock, range(1, 11))
+    _feed(gate, clock, _interleave(range(11, 16), range(1, 6)), period=0.005)   # its name is not known yet
+    assert not [t for t in _lines(gate, "warning") if "another publisher" in t]
+    gate._node.publishers = ("controller", "late_name")
+    _feed(gate, clock, _interleave(range(16, 31), range(6, 21)), period=0.005)
+    assert [t for t in _lines(gate, "warning") if "another publisher" in t] == [
+        "/u: another publisher (/late_name) is sending: its messages are refused while the one followed "
+        "stays valid and on time"]
+
+
 def test_the_newcomer_is_followed_once_the_followed_stream_stops():
     gate, clock = _gate(publishers=2)
     assert all(_feed(gate, clock, range(1, 101)))
@@ -241,4 +254,33 @@ def test_a_newcomer_gone_quiet_is_said_and_forgotten():
     _feed(gate, clock, range(21, 23))                  # the followed one pauses 6 s: it is still followed
     assert any("the other publisher has been silent for 5 s (10 message(s) of it refused)" in t
                for t in _lines(gate, "info"))
+    assert gate.failovers == 0
+
+
+def test_the_established_stream_is_followed_again_when_it_resumes_after_a_stall():
+    """A loaded host stalls the controller for 0.3 s while a stray one publishes valid values:
+    the stray one is followed only while the controller is silent."""
+    gate, clock = _gate(publishers=2)
+    assert all(_feed(gate, clock, range(1, 101)))                          # the controller
+    assert _feed(gate, clock, [1, 101, 2, 102], period=0.005) == [False, True, False, True]
+    during = _feed(gate, clock, range(3, 33))                              # the controller stalls 0.3 s
+    assert not during[0] and all(during[10:]) and gate.failovers == 1      # followed after 0.1 s
+    assert _feed(gate, clock, [103, 33, 104, 34], period=0.005) == [True, False, True, False]
+    assert any("the publisher followed before is back" in t for t in _lines(gate, "warning"))
+
+
+def test_a_node_that_takes_its_input_late_does_not_see_the_followed_publisher_as_silent():
+    """The real-time plant takes u at its ticks: after a 0.5 s stall of its own loop, the queued
+    messages are judged by when they arrived (the reception stamp), not when they are taken."""
+    gate, clock = _gate(publishers=2)
+
+    def message(seq, arrived):
+        return {"publication_sequence_number": seq, "received_timestamp": int((gate._wall_offset_s + arrived) * 1e9)}
+
+    for k in range(1, 101):
+        clock.now = 0.01 * k
+        assert gate.admit(message(k, clock.now), 0.5)
+    clock.now = 1.5                                     # the loop wakes up 0.5 s late; in its queue:
+    queued = [message(1, 1.005), message(101, 1.01), message(2, 1.015), message(102, 1.02)]
+    assert [gate.admit(info, 0.5) for info in queued] == [False, True, False, True]
     assert gate.failovers == 0

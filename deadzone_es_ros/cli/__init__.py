@@ -11,6 +11,7 @@ on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 
 from .errors import CliError, ConfigError
@@ -43,14 +44,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: a write that failed for want of room or of a working device: the output is lost, not the input bad
+_OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO}
+
+
+def _stdout_lost(verb: str, exc: OSError) -> int:
+    """Standard output could not be written (``deadzone-es params > /dev/full``): one line, exit 1;
+    stdout goes to /dev/null so that the interpreter's own last flush does not fail again."""
+    import os
+
+    print(f"deadzone-es {verb}: error: cannot write the output: {exc.strerror or exc}", file=sys.stderr)
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args._module.main(args) or 0)
+        status = int(args._module.main(args) or 0)
+        sys.stdout.flush()                     # a full stdout is this verb's failure, not the interpreter's
+        return status
     except (ConfigError, CliError) as exc:
         print(f"deadzone-es {args.verb}: error: {exc}", file=sys.stderr)
-        return 2
+        return getattr(exc, "exit_status", 2)
     except KeyboardInterrupt:
         print(f"deadzone-es {args.verb}: interrupted", file=sys.stderr)
         return 130
@@ -60,6 +80,10 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as exc:
+        if exc.errno not in _OUTPUT_ERRNOS:
+            raise
+        return _stdout_lost(args.verb, exc)
 
 
 __all__ = ["CliError", "VERBS", "build_parser", "main"]

@@ -11,7 +11,9 @@ The rule (issue 21.3): the node keeps following the stream it follows while that
 valid and on time; the messages of any other stream are refused (counted, and the newcomer said
 once in the log); it fails over to another stream only when the followed one has delivered no
 valid sample for ``stop_s`` (it stopped, or sends only NaN), and only to a stream whose sample is
-valid. Motor off while no stream is followed is the plant's watchdog's business, not this one's.
+valid. If the established stream resumes (it had stalled, on a loaded host), it is followed again
+at its first valid sample: a stray one is obeyed at most while the established one is silent.
+Motor off while no stream is followed is the plant's watchdog's business, not this one's.
 
 Sorting by number: a message continues the stream whose last number is the largest below its
 own, if the jump is one that publisher can make in the time since (lost samples: at most
@@ -44,8 +46,8 @@ class Stream:
 @dataclass
 class Decision:
     """What to do with one message: ``admit`` it or not; ``event`` for the log (None, "first",
-    "newcomer", "failover"); ``stream`` the message's stream; ``followed`` the one followed before
-    a failover, with ``silent_s`` how long it had delivered no valid sample."""
+    "newcomer", "failover", "failback"); ``stream`` the message's stream; ``previous`` the one followed before
+    a failover (or failback), with ``silent_s`` how long it had delivered no valid sample."""
     admit: bool
     stream: Stream | None
     event: str | None = None
@@ -64,6 +66,7 @@ class StreamPolicy:
     slack: int = 3               # a jump of this many numbers is always a loss, whatever the time
     streams: list[Stream] = field(default_factory=list)
     followed: Stream | None = None
+    previous: Stream | None = None   # the established stream a failover left: followed again if it resumes
     forgotten: list[Stream] = field(default_factory=list)   # streams dropped by the last decide
     _next_ident: int = 1
 
@@ -71,6 +74,8 @@ class StreamPolicy:
         self.forgotten = [s for s in self.streams if s is not self.followed and now - s.heard_at > self.forget_s]
         if self.forgotten:
             self.streams = [s for s in self.streams if s not in self.forgotten]
+            if self.previous in self.forgotten:
+                self.previous = None
         if not sequence:              # nothing to tell publishers apart by: follow what comes
             return Decision(admit=True, stream=self.followed)
         stream = self._stream_of(sequence, now)
@@ -83,7 +88,12 @@ class StreamPolicy:
         if stream is self.followed:
             return Decision(admit=True, stream=stream)
         silent = now - self.followed.valid_at
+        if valid and stream is self.previous:      # the established stream is back: a hiccup, not a stop
+            left, self.previous, self.followed = self.followed, None, stream
+            return Decision(admit=True, stream=stream, event="failback", previous=left, silent_s=silent)
         if valid and silent > self.stop_s:
+            if self.previous is None:              # the first failover away from the established one
+                self.previous = self.followed
             previous, self.followed = self.followed, stream
             return Decision(admit=True, stream=stream, event="failover", previous=previous, silent_s=silent)
         stream.refused += 1

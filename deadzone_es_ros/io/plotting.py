@@ -34,11 +34,28 @@ def plot_run(time, delta_hat, theta, cost, gradient, path: str, title: str = "",
     axes[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=11)
-    from .atomic_file import replaced_atomically
-
     try:
-        with replaced_atomically(path) as tmp:       # a full disk leaves no half-written PNG
-            fig.savefig(tmp, dpi=110)
+        save_figure(fig, path, dpi=110)
     finally:
         plt.close(fig)
+    return path
+
+
+def save_figure(fig, path: str, dpi: int) -> str:
+    """``fig`` to ``path`` complete or not at all (io.atomic_file: a full disk leaves no
+    half-written PNG; a symlink is written through, a device or fifo in place). Rendered in memory
+    first and written by Python: matplotlib's own file writing loses a write error (``/dev/full``
+    got "success"). The format is the path's extension (matplotlib's rule), else savefig.format."""
+    import io
+    import os
+
+    import matplotlib
+
+    from .atomic_file import replaced_atomically
+
+    fmt = os.path.splitext(path)[1][1:].lower() or str(matplotlib.rcParams["savefig.format"]).lower()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=fmt, dpi=dpi)
+    with replaced_atomically(path) as tmp, open(tmp, "wb") as handle:
+        handle.write(buffer.getbuffer())
     return path

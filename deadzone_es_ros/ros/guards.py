@@ -134,8 +134,11 @@ class InputGate:
         self.valid = valid
         self.policy = StreamPolicy(stop_s=live_s, forget_s=forget_s)
         self._clock = clock
+        self._wall_offset_s = time.time() - clock()     # reception stamps are system time
         self._last: int | None = None              # lockstep: the last sequence number admitted
         self._names_at_first: set[str] = set()     # the publishers discovery knew of at the first message
+        self._unnamed: dict[int, float] = {}       # newcomer streams not yet said -> since when
+        self.name_wait_s = 2.0
         self.heard = False                         # a message admitted yet (said once in the log)
 
     def admit(self, info, *values) -> bool:
@@ -158,7 +161,7 @@ class InputGate:
                 self._last = sequence
             return True
         valid = all(self.valid(v) for v in values)
-        decision = self.policy.decide(sequence, self._clock(), valid)
+        decision = self.policy.decide(sequence, self._arrival(info), valid)
         logger = self._node.get_logger()
         for gone in self.policy.forgotten:
             if gone.said:
@@ -167,19 +170,47 @@ class InputGate:
         if decision.event == "first":
             self._names_at_first = set(self._names())
         elif decision.event == "newcomer":
-            logger.warning(f"{self.topic}: another publisher ({self.newcomer_names()}) is sending: its "
-                           "messages are refused while the one followed stays valid and on time")
+            self._unnamed[decision.stream.ident] = self._clock()
         elif decision.event == "failover":
             self.failovers += 1
+            self._unnamed.pop(decision.stream.ident, None)
             logger.warning(f"{self.topic}: the publisher followed sent no valid sample for "
                            f"{decision.silent_s:.3f} s: following the other one now "
                            f"({decision.stream.count} message(s) of it heard)")
+        elif decision.event == "failback":
+            logger.warning(f"{self.topic}: the publisher followed before is back: following it again")
+        if decision.stream is not None and decision.stream.ident in self._unnamed:
+            self._say_newcomer(decision.stream.ident)
         if not decision.admit:
             self.refused += 1
             return False
         if decision.stream is not None and isinstance(info, dict):
             info["input_stream"] = decision.stream.ident
         return True
+
+    def _arrival(self, info) -> float:
+        """When the message reached this process (the reader's reception stamp, on this gate's
+        clock), else now: a node that takes its input late (a stalled loop) must not see the
+        followed publisher as silent for it."""
+        received = info.get("received_timestamp") if isinstance(info, dict) else None
+        if received:
+            return received / 1e9 - self._wall_offset_s
+        return self._clock()
+
+    def _say_newcomer(self, ident: int) -> None:
+        """Name the newcomer once: as soon as discovery knows a publisher it did not know at the
+        first message (its node name may come a little after its first messages), or after
+        ``name_wait_s`` with all the names known."""
+        new = self._new_names()
+        if not new and self._clock() - self._unnamed[ident] < self.name_wait_s:
+            return
+        del self._unnamed[ident]
+        names = ", ".join(new or self._names()) or "name not yet discovered"
+        self._node.get_logger().warning(f"{self.topic}: another publisher ({names}) is sending: its messages "
+                                        "are refused while the one followed stays valid and on time")
+
+    def _new_names(self) -> list[str]:
+        return [n for n in self._names() if n not in self._names_at_first]
 
     def _names(self) -> list[str]:
         """The publishers' node names as discovery knows them (it may not know all yet: rclpy
@@ -190,17 +221,11 @@ class InputGate:
             infos = self._node.get_publishers_info_by_topic(self.subscription.topic_name)
         except (TypeError, RuntimeError):
             return []
-        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos]
+        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos
+                if "_NODE_NAME_UNKNOWN_" not in i.node_name]      # discovery's placeholder: not yet known
 
     def publisher_names(self) -> str:
         return ", ".join(self._names()) or "names not yet discovered"
-
-    def newcomer_names(self) -> str:
-        """The publishers discovery knows now and did not know at the first message (all of them
-        when it cannot tell)."""
-        names = self._names()
-        new = [n for n in names if n not in self._names_at_first]
-        return ", ".join(new or names) or "name not yet discovered"
 
     def _refuse(self, why: str) -> None:
         self.refused += 1

@@ -64,9 +64,19 @@ def check_output(path: str | None, what: str, directory: bool = False, inputs: t
         if out == source or inside:
             raise CliError(f"{what} '{path}' would overwrite the input '{given}'; give another path")
 
-    target = os.path.abspath(path) if directory else os.path.dirname(os.path.abspath(path))
     if not directory and os.path.isdir(path):
         raise CliError(f"{what} '{path}' is a directory; give a file name")
+    if not directory:
+        from ...io.atomic_file import output_target
+
+        written, in_place = output_target(path)      # through a symlink; a device or fifo: in place
+        if in_place:
+            if not os.access(written, os.W_OK):
+                raise CliError(f"{what} '{path}' is not writable")
+            return
+        target = os.path.dirname(written)
+    else:
+        target = os.path.abspath(path)
     try:
         os.makedirs(target, exist_ok=True)
     except OSError as exc:
@@ -96,7 +106,7 @@ def write_json(path: str | None, payload: dict) -> None:
     """``payload`` as JSON in ``path`` (None: nothing), complete or not at all; a failure is one line."""
     if not path:
         return
-    from ..errors import CliError
+    from ..errors import OutputError
 
     from ...io.atomic_file import replaced_atomically
 
@@ -106,7 +116,7 @@ def write_json(path: str | None, payload: dict) -> None:
             json.dump(payload, handle, indent=2, sort_keys=True)
             handle.write("\n")
     except OSError as exc:
-        raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from None
 
 
 def namespace_argument(value: str) -> str:

@@ -14,7 +14,7 @@ import json
 import os
 import sys
 
-from ..errors import CliError
+from ..errors import CliError, OutputError
 
 HELP = "identify the plant (CL-MOESP, Appendix B) from a recorded bag; write a design-model overlay"
 
@@ -198,6 +198,7 @@ def plot_identification(path, model, y_val, y_sim, sample_time, true_model=None)
     import numpy as np
 
     from ...core.identification import frequency_response
+    from ...io.plotting import save_figure
 
     p = model.C.shape[0]
     fig, axes = plt.subplots(2 + p, 1, figsize=(9, 4 + 2.5 * p), constrained_layout=True)
@@ -231,8 +232,10 @@ def plot_identification(path, model, y_val, y_sim, sample_time, true_model=None)
         ax.set_title(f"validation output y{j + 1}")
         ax.legend(fontsize=8)
     axes[-1].set_xlabel("t [s] (from the start of the held-out part)")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=90)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -317,7 +320,7 @@ def main(args) -> int:
         with replaced_atomically(args.out) as tmp, open(tmp, "w", encoding="utf-8") as handle:
             handle.write(overlay_text(model, args.bag, ts))
     except OSError as exc:
-        raise CliError(f"cannot write --out '{args.out}': {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write --out '{args.out}': {exc.strerror or exc}") from None
     print(f"overlay: {args.out}", flush=True)
     if args.plot:
         result["png"] = args.plot
@@ -326,7 +329,7 @@ def main(args) -> int:
         try:
             plot_identification(args.plot, model, y_val, y_sim, ts, true_model)
         except OSError as exc:
-            raise CliError(f"cannot write --plot '{args.plot}': {exc.strerror or exc}") from None
+            raise OutputError(f"cannot write --plot '{args.plot}': {exc.strerror or exc}") from None
         print(f"plot: {args.plot}")
     if notes["truncation"]:                          # as summarize: the readable prefix is used, exit 1
         print(f"deadzone-es identify: warning: {notes['truncation']}", file=sys.stderr)

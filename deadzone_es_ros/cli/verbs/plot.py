@@ -9,7 +9,7 @@ import os
 import sys
 
 from ...io.plotting import plot_run
-from ..errors import CliError
+from ..errors import CliError, OutputError
 from ._common import add_namespace_argument, check_output, load_run
 from ._plot_output import check_plot_output
 
@@ -35,7 +35,7 @@ def main(args) -> int:
         plot_run(run.time, run["delta_hat"], run["theta"], run["cost"], run["gradient"], out, title=title,
                  true_dead_zone=run.true_dead_zone, es_start_s=es_start)
     except OSError as exc:
-        raise CliError(f"cannot write '{out}': {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write '{out}': {exc.strerror or exc}") from None
     print(out)
     if run.truncation:
         print(f"deadzone-es plot: error: bag '{args.bag}' is {run.truncation}; "

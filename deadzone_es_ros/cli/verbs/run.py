@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from ..errors import CliError
+from ..errors import CliError, OutputError
 from ...core.config import build_config
 from ._common import (add_experiment_arguments, check_output, namespace_argument, overrides_from_args,
                       raw_parameters, write_json)
@@ -340,7 +340,7 @@ def _main(args, interrupts: _Interrupts) -> int:
                            f"{config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
                      true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
         except OSError as exc:
-            raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
+            raise OutputError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
         write_json(os.path.join(args.out, "summary.json"), summary)
     if failed:
         for name in failed:

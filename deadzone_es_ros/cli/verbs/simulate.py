@@ -10,7 +10,7 @@ import numpy as np
 from ...core.summary import run_summary
 from ...core.topology import RUN_SERIES
 from ...io.atomic_file import replaced_atomically
-from ..errors import CliError
+from ..errors import CliError, OutputError
 from ._common import add_experiment_arguments, check_output, experiment_from_args, write_json
 
 HELP = "run the closed loop offline (no ROS) and write series, PNG and JSON summary"
@@ -56,7 +56,7 @@ def main(args) -> int:
         try:
             _write_outputs(args.out, config, result, summary)
         except OSError as exc:
-            raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
+            raise OutputError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
     if result.stopped_reason:
         print(f"stopped: {result.stopped_reason}")
         return 1

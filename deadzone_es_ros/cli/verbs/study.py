@@ -168,6 +168,8 @@ def plot_study(study: dict, path: str, title: str, es_start: float | None, true_
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ...io.plotting import save_figure
+
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
     labels = (("cost", "J"), ("theta", "θ [rad]"), ("delta_hat", "δ̂"), ("gradient", "ξ"))
     unit = STUDIES[study["param"]][3]
@@ -185,7 +187,7 @@ def plot_study(study: dict, path: str, title: str, es_start: float | None, true_
     fig.suptitle(title)
     fig.tight_layout()
     try:
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
     finally:
         plt.close(fig)
     return path
@@ -240,10 +242,10 @@ def _writing(path: str):
     """Write ``path`` complete or not at all (a temporary beside it, renamed); a failed write
     (disk full, file size limit …) is one line (CliError)."""
     from ...io.atomic_file import replaced_atomically
-    from ..errors import CliError
+    from ..errors import OutputError
 
     try:
         with replaced_atomically(path) as tmp:
             yield tmp
     except OSError as exc:
-        raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from None

@@ -101,7 +101,8 @@ class PlantNode(Node):
                           if self.mode == "lockstep" else None)
         self.u_seq = SequenceCheck(self, _U.name)
         self.u_guard = NanGuard(self, _U.name, "applying the last valid u instead")
-        self.u_gate = InputGate(self, _U.name, self.mode == "lockstep", "motor off (u = 0)")
+        self.u_gate = InputGate(self, _U.name, self.mode == "lockstep", "motor off (u = 0)",   # fail over to
+                                live_s=max(self.command_timeout, 0.1))   # another u only once the watchdog would
         # Real time: the loop thread takes every u that has arrived just before it applies one
         # (_take_commands), as a robot driver reads its command buffer on its own clock; the
         # executor leaves this reader alone, and the reader is best effort (command_reader_qos:
