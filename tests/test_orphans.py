@@ -256,3 +256,53 @@ def test_a_test_run_ended_by_sigterm_stops_its_graph(tmp_path, reaper):
     # pytest ended its session on Graph's SIGTERM handler (a KeyboardInterrupt) and tore the
     # graph down in order, rather than dying at once and leaving it to PDEATHSIG
     assert "Terminated: SIGTERM" in stderr.read_text()
+
+
+def children_of(pid: int, marker: str) -> list[int]:
+    """The live child processes of ``pid`` whose command line contains ``marker``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat", encoding="ascii", errors="replace") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                cmdline = fh.read().replace(b"\0", b" ").decode(errors="replace")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid and marker in cmdline and alive(int(entry)):
+            found.append(int(entry))
+    return found
+
+
+def test_bench_graph_ended_by_sigterm_during_its_ping_pong_takes_its_echo_along(tmp_path, reaper):
+    """Issue 21.5: SIGTERM to ``deadzone-es bench graph`` during its ping-pong left the echo
+    child alive at PPID 1. The verb ends like Ctrl-C: its echo is gone before it exits."""
+    stderr = tmp_path / "stderr.txt"
+    cmd = [sys.executable, "-m", "deadzone_es_ros.cli", "bench", "graph", "--lockstep-t-end", "1",
+           "--pings", "100000000", "--realtime-seconds", "1", "--no-record"]
+    with open(stderr, "w") as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL, cwd=ROOT,
+                                env=child_env(68), start_new_session=True)
+    reaper[0].append(proc)
+
+    def echo_answering():
+        if proc.poll() is not None:
+            pytest.fail(f"bench graph exited {proc.returncode} before its ping-pong:\n{stderr.read_text()[-3000:]}")
+        echoes = children_of(proc.pid, "--echo")
+        return echoes if echoes and "ping-pong, echo on" in stderr.read_text() else None
+
+    echoes = wait_for(echo_answering, timeout=6 * DEADLINE_S, what="bench graph's ping-pong", poll=0.1)
+    try:
+        os.kill(proc.pid, signal.SIGTERM)
+        status = proc.wait(timeout=3 * DEADLINE_S)
+        assert status == 128 + signal.SIGTERM, stderr.read_text()[-3000:]
+        said = stderr.read_text()
+        assert "Traceback" not in said and "bench: terminated (SIGTERM)" in said, said[-3000:]
+        assert_nodes_gone({"echo": pid for pid in echoes}, timeout=0.0)   # before bench graph was gone
+    finally:
+        for pid in echoes:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+

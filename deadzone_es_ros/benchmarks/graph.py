@@ -82,8 +82,8 @@ def echo_main(executor_kind: str) -> int:
     from ..core.topology import DATA_QOS as _DATA
     DATA_QOS = qos_profile(_DATA)
 
+    exit_with_parent(hard=True)     # a benchmark that dies takes its echo along (SIGKILL: nothing to save)
     rclpy.init()
-    exit_with_parent()              # a benchmark that dies takes its echo along (SIGTERM)
     node = rclpy.create_node("bench_echo", start_parameter_services=False)
     pub = node.create_publisher(Float64, "/bench_pong", DATA_QOS)
     node.create_subscription(Float64, "/bench_ping", pub.publish, DATA_QOS)
@@ -103,7 +103,8 @@ def echo_main(executor_kind: str) -> int:
         executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
+        while rclpy.ok():           # not spin(): rclpy's EventsExecutor does not return on SIGINT/SIGTERM
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

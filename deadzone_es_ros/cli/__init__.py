@@ -61,9 +61,47 @@ def _stdout_lost(verb: str, exc: OSError) -> int:
     return 1
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised in the main thread like Ctrl-C: every ``finally`` of the verb
+    runs, so the processes it started (a benchmark's echo, a graph's nodes) end with it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def _terminate_like_ctrl_c() -> dict:
+    """SIGTERM/SIGHUP -> :class:`Terminated` (a verb may arm its own handlers over these);
+    returns the previous handlers."""
+    import signal
+
+    previous = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        signum = getattr(signal, name, None)
+        if signum is not None and signal.getsignal(signum) is not signal.SIG_IGN:
+            previous[signum] = signal.signal(signum, _raise_terminated)
+    return previous
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    import signal
+    import threading
+
+    previous = _terminate_like_ctrl_c() if threading.current_thread() is threading.main_thread() else {}
+    try:
+        return _main(args)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _main(args) -> int:
     try:
         status = int(args._module.main(args) or 0)
         sys.stdout.flush()                     # a full stdout is this verb's failure, not the interpreter's
@@ -71,6 +109,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, CliError) as exc:
         print(f"deadzone-es {args.verb}: error: {exc}", file=sys.stderr)
         return getattr(exc, "exit_status", 2)
+    except Terminated as exc:
+        import signal
+
+        print(f"deadzone-es {args.verb}: terminated ({signal.Signals(exc.signum).name})", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print(f"deadzone-es {args.verb}: interrupted", file=sys.stderr)
         return 130

@@ -18,7 +18,7 @@ RECORDER_PROGRESS_FILE = "recorder.progress.json"
 INTRA_PROCESS_FLAG = "--use-intra-process-comms"
 
 
-def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5) -> None:
+def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5, hard: bool = False) -> None:
     """If an orchestrator asked for it (``DEADZONE_ES_PARENT_PID``), end with it, however it ends.
 
     Linux: ``PR_SET_PDEATHSIG`` makes the kernel send SIGTERM (a clean stop) when the parent
@@ -28,6 +28,10 @@ def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5) -> None:
     already gone before the prctl took effect is caught at once. A watchdog thread also checks
     the parent pid every ``poll_s``: it sends the SIGTERM where there is no prctl (not Linux),
     and if the process still runs ``grace_s`` after the parent went, it ends it hard.
+
+    ``hard``: a helper with nothing to save (a benchmark's echo or probe) is sent SIGKILL, not
+    SIGTERM: the kernel ends it with its parent, whatever its executor or its priority (an
+    EventsExecutor does not return on SIGTERM; a SCHED_FIFO spin can starve the watchdog).
     """
     wanted = os.environ.get(PARENT_PID_ENV, "")
     if not wanted.isdigit():
@@ -39,11 +43,12 @@ def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5) -> None:
 
         PR_SET_PDEATHSIG = 1
         try:
-            armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0
+            death = signal.SIGKILL if hard else signal.SIGTERM
+            armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(death), 0, 0, 0) == 0
         except (OSError, AttributeError):
             armed = False
     if os.getppid() != parent:               # the parent died before prctl took effect
-        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGKILL if hard else signal.SIGTERM)
         armed = True                         # the SIGTERM is sent; the watchdog only enforces
 
     import threading
