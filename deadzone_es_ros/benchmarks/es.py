@@ -83,10 +83,24 @@ def _cell(value: float) -> str:
     return "—" if not np.isfinite(value) else f"{value:.1f}"
 
 
+def check_arguments(args):
+    """Every flag before any work (one line, exit 2): (estimators, models, starts)."""
+    from ..cli.verbs._common import check_number, check_output, name_list, number_list
+    from ..core.parameters import SPECS
+
+    estimators = name_list(args.estimators, "--estimators", SPECS["extremum_seeker.estimator"].allowed())
+    models = name_list(args.models, "--models", tuple(MODEL_FILES))
+    starts = number_list(args.starts, "--starts", "extremum_seeker.delta_hat_initial")
+    check_number(args.es_time, "--es-time", 0.0, exclusive=True)
+    check_output(args.json, "--json")
+    for estimator in estimators:                   # a run too long, a preset refused: before the table
+        for model in models:
+            model_config(model, estimator, args.es_time)
+    return estimators, models, starts
+
+
 def main(args) -> int:
-    estimators = [e for e in args.estimators.split(",") if e]
-    models = [m for m in args.models.split(",") if m]
-    starts = [float(v) for v in args.starts.split(",") if v]
+    estimators, models, starts = check_arguments(args)
     rows = []
     begin = time.perf_counter()
     header = "| estimator | model | " + " | ".join(f"δ̂0={s:g}" for s in starts) + " | wall [s] |"
@@ -107,7 +121,8 @@ def main(args) -> int:
     total = time.perf_counter() - begin
     print(f"total wall time {total:.1f} s")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump({"rows": rows, "wall_s": total}, handle, indent=1,
-                      default=lambda v: None if not np.isfinite(v) else v)
+        from ..cli.verbs._common import write_json
+
+        write_json(args.json, json.loads(json.dumps({"rows": rows, "wall_s": total},
+                                                    default=lambda v: None if not np.isfinite(v) else v)))
     return 0

@@ -485,8 +485,12 @@ def write_histogram(path: str, rt: dict, width_us: float = 10.0) -> None:
     fig.suptitle(f"real time, {rt['seconds']:g} s, {rt['theta_messages']} θ msgs, recorder "
                  f"{'on' if rt['recorder'] else 'off'}; late controls {rt['late_controls']}, "
                  f"missed steps {rt['missed_steps']}")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    from ..io.plotting import save_figure
+
+    try:
+        save_figure(fig, path, dpi=100)
+    finally:
+        plt.close(fig)
 
 
 def _check_realtime_arguments(args) -> dict:
@@ -495,8 +499,11 @@ def _check_realtime_arguments(args) -> dict:
     from ..cli.verbs._common import check_output
     from ..core.parameters import SPECS, check_value
 
-    if not args.realtime_seconds > 0:
-        raise CliError(f"--realtime-seconds must be > 0, got {args.realtime_seconds:g}")
+    from ..cli.verbs._common import check_number
+
+    check_number(args.realtime_seconds, "--realtime-seconds", 0.0, exclusive=True, maximum=1e7)
+    check_number(args.lockstep_t_end, "--lockstep-t-end", 0.0, exclusive=True, maximum=1e7)
+    check_number(args.pings, "--pings", 1, integer=True, maximum=1e9)
     check_output(args.histogram, "--histogram")
     check_output(args.json, "--json")
     overrides = {}
@@ -513,6 +520,9 @@ def main(args) -> int:
 
     configs = args.config or [default_config_path()]
     realtime_overrides = _check_realtime_arguments(args)
+    from ..io.parameter_files import load_config
+
+    load_config(configs)                            # the files, before any work (one line, exit 2)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(default_domain_id()))
     started = time.monotonic()
     figures: dict = {"domain_id": int(env["ROS_DOMAIN_ID"]), "cpus": os.cpu_count(),

@@ -10,7 +10,6 @@ version before the compiled path (README) are printed beside them for reference.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -90,6 +89,11 @@ def main(args) -> int:
     from ..core import kernels
     from ..core.simulation import simulate, simulate_batch
 
+    from ..cli.verbs._common import check_number, check_output, write_json
+
+    check_number(args.batch, "--batch", 1, integer=True, maximum=100_000)     # every flag before any work
+    check_number(args.repeat, "--repeat", 1, integer=True, maximum=1000)
+    check_output(args.json, "--json")
     paths = args.config or [default_config_path()]
     config = load_config(paths, **{"simulation.t_end": args.t_end})
     steps = config.steps
@@ -156,7 +160,5 @@ def main(args) -> int:
     print(f"  previous (README, objects with BLAS products): one run {previous_single:,.0f} steps/s, batch of "
           f"{PREVIOUS['batch']} x {PREVIOUS['batch_steps']} steps in {PREVIOUS['batch_wall_s']:.3f} s"
           + (f" -> batch now {PREVIOUS['batch_wall_s'] / batch_s:.2f}x faster" if same_size else ""))
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump(figures, handle, indent=2)
+    write_json(args.json, figures)
     return 0

@@ -89,9 +89,14 @@ def main(args) -> int:
     spy = shutil.which("py-spy", path=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
     if spy is None:
         raise CliError("py-spy is not installed (pip install -r requirements.txt installs it)")
-    if not (args.t_end > 0 and args.rate > 0):
-        raise CliError("--t-end and --rate must be positive")
+    from ..cli.verbs._common import check_number
+
+    check_number(args.t_end, "--t-end", 0.0, exclusive=True, maximum=1e7)
+    check_number(args.rate, "--rate", 1, integer=True, maximum=10_000)
     configs = args.config or [default_config_path()]
+    from ..io.parameter_files import load_config
+
+    load_config(configs, **{"simulation.t_end": args.t_end})     # the files and the run length, before any work
     work = tempfile.mkdtemp(prefix="deadzone-profile-")
     keep = args.keep
     if keep:

@@ -18,7 +18,7 @@ def output_target(path: str) -> tuple[str, bool]:
     target = os.path.realpath(path)
     try:
         mode = os.stat(target).st_mode
-    except FileNotFoundError:
+    except OSError:                  # absent, or under a plain file: creating it says why
         return target, False
     if stat.S_ISDIR(mode):
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), path)

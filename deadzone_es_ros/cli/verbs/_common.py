@@ -86,9 +86,9 @@ def check_output(path: str | None, what: str, directory: bool = False, inputs: t
 
 
 def check_number(value, flag: str, minimum: float | None = None, exclusive: bool = False,
-                 integer: bool = False):
+                 integer: bool = False, maximum: float | None = None):
     """One line (CliError) unless ``value`` (None: not given) is a finite number >= ``minimum``
-    (> with ``exclusive``)."""
+    (> with ``exclusive``) and <= ``maximum``."""
     import math
 
     if value is None:
@@ -97,9 +97,51 @@ def check_number(value, flag: str, minimum: float | None = None, exclusive: bool
 
     relation = ">" if exclusive else ">="
     bound = "" if minimum is None else f" {relation} {minimum:g}"
-    if not math.isfinite(value) or (minimum is not None and (value < minimum or (exclusive and value == minimum))):
+    if maximum is not None:
+        bound += f"{' and' if bound else ''} <= {maximum:g}"
+    if (not math.isfinite(value) or (minimum is not None and (value < minimum or (exclusive and value == minimum)))
+            or (maximum is not None and value > maximum)):
         raise CliError(f"{flag} must be a finite {'integer' if integer else 'number'}{bound}, got {value:g}")
     return value
+
+
+def name_list(text: str, flag: str, choices) -> list[str]:
+    """A comma-separated list of names out of ``choices``, at least one: else one line (CliError)."""
+    from ..errors import CliError
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise CliError(f"{flag} '{text}': give at least one of {', '.join(choices)}")
+    unknown = [n for n in names if n not in choices]
+    if unknown:
+        raise CliError(f"{flag}: '{unknown[0]}' is not one of {', '.join(choices)}")
+    return names
+
+
+def number_list(text: str, flag: str, parameter: str | None = None) -> list[float]:
+    """A comma-separated list of finite numbers, at least one, each in the range of the parameter
+    table's ``parameter`` when given: else one line (CliError)."""
+    import math
+
+    from ...core.errors import ConfigError
+    from ...core.parameters import SPECS, check_value
+    from ..errors import CliError
+
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CliError(f"{flag} '{text}': give comma-separated numbers") from None
+    if not values:
+        raise CliError(f"{flag} '{text}': give at least one number")
+    for value in values:
+        if not math.isfinite(value):
+            raise CliError(f"{flag}: {value:g} is not a finite number")
+        if parameter is not None:
+            try:
+                check_value(SPECS[parameter], value)
+            except ConfigError as exc:
+                raise CliError(f"{flag} {value:g}: {exc}") from None
+    return values
 
 
 def write_json(path: str | None, payload: dict) -> None:

@@ -257,9 +257,13 @@ def main(args) -> int:
     check_output(args.json, "--json", inputs=inputs)
     check_number(args.order, "--order", 1, integer=True)
     check_number(args.block_rows, "--block-rows", 1, integer=True)
-    check_number(args.horizon, "--horizon", 0.0, exclusive=True)
+    check_number(args.horizon, "--horizon", 0.0, exclusive=True, maximum=1e7)   # (simulation.t_end's bound)
     if not 0.0 <= args.validate < 1.0:
         raise CliError(f"--validate {args.validate}: must be in [0, 1)")
+    if args.config:                                  # the files are read before the bag is
+        from ...io.parameter_files import load_parameter_files
+
+        load_parameter_files(args.config)
     if not os.path.exists(args.bag):
         raise CliError(f"'{args.bag}' does not exist")
     if _is_bag(args.bag):
