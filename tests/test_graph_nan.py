@@ -164,6 +164,8 @@ def test_a_stray_u_publisher_for_1_s_never_tips_the_balancing_robot(graph):
     said = [line for line in result.logs["plant"].splitlines() if "another publisher" in line]
     assert len(said) == 1 and "stray_publisher" in said[0], said
     assert "input refused" not in result.logs["plant"]
+    print(f"stray /u for 1 s: {sent} sent, {plant['refused_u']} refused, {plant['rejected_u']} rejected as NaN, "
+          f"max |theta| {np.max(np.abs(theta)):.4f} rad, watchdog trips {plant['watchdog_trips']}")   # docs/faults.md
 
 
 def test_a_stray_u_never_shifts_the_lockstep_step_count(graph):
