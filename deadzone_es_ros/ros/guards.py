@@ -119,7 +119,9 @@ class InputGate:
     ``admit(info, *values)``: ``values`` are the message's samples; when given, a stream that
     sends only samples ``valid`` refuses (NaN) counts as stopped, and is no failover target.
     Each admitted message's ``info`` (a dict) gets ``input_stream``, the ident of its stream, so
-    that :class:`SequenceCheck` counts gaps per stream (a failover is no loss).
+    that :class:`SequenceCheck` counts gaps per stream (a failover is no loss). ``live_s``: how
+    long the followed stream may send no valid sample before another one is followed (the
+    plant passes its ``command_timeout``); ``hold``: what the node does meanwhile (its words).
     """
 
     def __init__(self, node, topic: str, lockstep: bool, hold: str, forget_s: float = 5.0,
