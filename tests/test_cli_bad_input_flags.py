@@ -39,6 +39,8 @@ CASES = [
     (("run", "--t-end", "1", "--log-dir", "{file}/x"), ("--log-dir",)),
     (("run", "--t-end", "1", "--namespace", "bad ns"), ("--namespace",)),
     (("run", "--t-end", "1", "--match-timeout", "abc"), ("--match-timeout",)),
+    (("run", "--t-end", "1", "--match-timeout", "nan"), ("--match-timeout",)),
+    (("run", "--t-end", "1", "--match-timeout", "-1"), ("--match-timeout",)),
     # params / reproduce
     (("params", "--config", "{file}"), ("ros__parameters",)),
     (("params", "--node", "a: b"), ("--node",)),

@@ -23,8 +23,8 @@ import numpy as np
 
 from ..errors import CliError, OutputError
 from ...core.config import build_config
-from ._common import (add_experiment_arguments, check_output, namespace_argument, overrides_from_args,
-                      raw_parameters, write_json)
+from ._common import (add_experiment_arguments, check_number, check_output, namespace_argument,
+                      overrides_from_args, raw_parameters, write_json)
 
 HELP = "run the three-node ROS 2 graph (lockstep or real time) and summarise it"
 
@@ -265,6 +265,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     check_output(args.json, "--json")                # and no result lost to a bad path after it
     check_output(args.out, "--out", directory=True)
     check_output(args.log_dir, "--log-dir", directory=True)
+    check_number(args.match_timeout, "--match-timeout", 0.0, exclusive=True, maximum=1e6)
     if args.record:
         if os.path.exists(args.record) and (not os.path.isdir(args.record) or os.listdir(args.record)):
             raise CliError(f"--record '{args.record}' already exists; choose another bag path")
