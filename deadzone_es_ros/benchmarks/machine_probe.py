@@ -129,7 +129,7 @@ def main(argv=None) -> int:
     stopping = []
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, lambda *_: stopping.append(True))
-    exit_with_parent(hard=True)  # a benchmark that dies takes its probes along (before the FIFO set-up)
+    exit_with_parent()          # a benchmark that dies takes its probes along (before the FIFO set-up)
     setup, priority = configure_probe(args.cpu)
     _say(f"machine_probe: CPU {args.cpu}: {'; '.join(setup)}")
     result = probe(args.cpu, int(args.period_us * 1e3), int(args.stall_us * 1e3), lambda: bool(stopping), setup)

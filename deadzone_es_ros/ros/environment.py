@@ -29,7 +29,7 @@ def exit_with_parent(grace_s: float = 10.0, poll_s: float = 0.5, hard: bool = Fa
     the parent pid every ``poll_s``: it sends the SIGTERM where there is no prctl (not Linux),
     and if the process still runs ``grace_s`` after the parent went, it ends it hard.
 
-    ``hard``: a helper with nothing to save (a benchmark's echo or probe) is sent SIGKILL, not
+    ``hard``: a helper with nothing to save (``bench graph``'s echo) is sent SIGKILL, not
     SIGTERM: the kernel ends it with its parent, whatever its executor or its priority (an
     EventsExecutor does not return on SIGTERM; a SCHED_FIFO spin can starve the watchdog).
     """
