@@ -182,3 +182,26 @@ def test_a_reader_that_goes_away_ends_the_verb_quietly(tmp_path):
     proc.stdout.close()
     said = proc.stderr.read()
     assert proc.wait(timeout=300) == 141 and "Traceback" not in said, said
+
+
+def test_sigterm_during_monitor_list_is_one_line_and_exit_143(tmp_path):
+    """Issue 21.6: SIGTERM while ``monitor list`` waits for the graph ended in a traceback."""
+    import os
+    import signal
+
+    from tests.paths import wait_for
+
+    proc = subprocess.Popen([sys.executable, "-m", "deadzone_es_ros.cli", "monitor", "list", "--wait", "120"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(tmp_path))
+
+    def rclpy_loaded():                  # the verb runs (its signal handling is in place before it)
+        try:
+            with open(f"/proc/{proc.pid}/maps", encoding="ascii", errors="replace") as fh:
+                return "_rclpy_pybind11" in fh.read()
+        except OSError:
+            return proc.poll() is not None
+    wait_for(rclpy_loaded, timeout=120, what="monitor list running", poll=0.1)
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, (proc.returncode, err)
+    assert "Traceback" not in err and err.strip().splitlines() == ["deadzone-es monitor: terminated (SIGTERM)"], err
