@@ -101,9 +101,19 @@ def check_output(path: str | None, what: str, directory: bool = False, inputs: t
         if out == source or inside:
             raise CliError(f"{what} '{path}' would overwrite the input '{given}'; give another path")
 
-    target = os.path.abspath(path) if directory else os.path.dirname(os.path.abspath(path))
     if not directory and os.path.isdir(path):
         raise CliError(f"{what} '{path}' is a directory; give a file name")
+    if not directory:
+        from ...io.atomic_file import output_target
+
+        written, in_place = output_target(path)      # through a symlink; a device or fifo: in place
+        if in_place:
+            if not os.access(written, os.W_OK):
+                raise CliError(f"{what} '{path}' is not writable")
+            return
+        target = os.path.dirname(written)
+    else:
+        target = os.path.abspath(path)
     try:
         os.makedirs(target, exist_ok=True)
     except OSError as exc:
@@ -113,9 +123,9 @@ def check_output(path: str | None, what: str, directory: bool = False, inputs: t
 
 
 def check_number(value, flag: str, minimum: float | None = None, exclusive: bool = False,
-                 integer: bool = False):
+                 integer: bool = False, maximum: float | None = None):
     """One line (CliError) unless ``value`` (None: not given) is a finite number >= ``minimum``
-    (> with ``exclusive``)."""
+    (> with ``exclusive``) and <= ``maximum``."""
     import math
 
     if value is None:
@@ -124,16 +134,58 @@ def check_number(value, flag: str, minimum: float | None = None, exclusive: bool
 
     relation = ">" if exclusive else ">="
     bound = "" if minimum is None else f" {relation} {minimum:g}"
-    if not math.isfinite(value) or (minimum is not None and (value < minimum or (exclusive and value == minimum))):
+    if maximum is not None:
+        bound += f"{' and' if bound else ''} <= {maximum:g}"
+    if (not math.isfinite(value) or (minimum is not None and (value < minimum or (exclusive and value == minimum)))
+            or (maximum is not None and value > maximum)):
         raise CliError(f"{flag} must be a finite {'integer' if integer else 'number'}{bound}, got {value:g}")
     return value
+
+
+def name_list(text: str, flag: str, choices) -> list[str]:
+    """A comma-separated list of names out of ``choices``, at least one: else one line (CliError)."""
+    from ..errors import CliError
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise CliError(f"{flag} '{text}': give at least one of {', '.join(choices)}")
+    unknown = [n for n in names if n not in choices]
+    if unknown:
+        raise CliError(f"{flag}: '{unknown[0]}' is not one of {', '.join(choices)}")
+    return names
+
+
+def number_list(text: str, flag: str, parameter: str | None = None) -> list[float]:
+    """A comma-separated list of finite numbers, at least one, each in the range of the parameter
+    table's ``parameter`` when given: else one line (CliError)."""
+    import math
+
+    from ...core.errors import ConfigError
+    from ...core.parameters import SPECS, check_value
+    from ..errors import CliError
+
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CliError(f"{flag} '{text}': give comma-separated numbers") from None
+    if not values:
+        raise CliError(f"{flag} '{text}': give at least one number")
+    for value in values:
+        if not math.isfinite(value):
+            raise CliError(f"{flag}: {value:g} is not a finite number")
+        if parameter is not None:
+            try:
+                check_value(SPECS[parameter], value)
+            except ConfigError as exc:
+                raise CliError(f"{flag} {value:g}: {exc}") from None
+    return values
 
 
 def write_json(path: str | None, payload: dict) -> None:
     """``payload`` as JSON in ``path`` (None: nothing), complete or not at all; a failure is one line."""
     if not path:
         return
-    from ..errors import CliError
+    from ..errors import OutputError
 
     from ...io.atomic_file import replaced_atomically
 
@@ -143,7 +195,7 @@ def write_json(path: str | None, payload: dict) -> None:
             json.dump(payload, handle, indent=2, sort_keys=True)
             handle.write("\n")
     except OSError as exc:
-        raise CliError(f"cannot write '{path}': {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from None
 
 
 def namespace_argument(value: str) -> str:

@@ -26,10 +26,10 @@ import time
 
 import numpy as np
 
-from ..errors import CliError
+from ..errors import CliError, OutputError
 from ...core.config import build_config
-from ._common import (add_experiment_arguments, check_output, namespace_argument, overrides_from_args,
-                      raw_parameters, write_json)
+from ._common import (add_experiment_arguments, check_number, check_output, namespace_argument,
+                      overrides_from_args, raw_parameters, write_json)
 
 HELP = "run the three-node ROS 2 graph (lockstep or real time), or its controller and seeker against a running robot"
 #: --plant: start the simulated plant, or use one that is already running (the robot).
@@ -323,6 +323,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     check_output(args.json, "--json")                # and no result lost to a bad path after it
     check_output(args.out, "--out", directory=True)
     check_output(args.log_dir, "--log-dir", directory=True)
+    check_number(args.match_timeout, "--match-timeout", 0.0, exclusive=True, maximum=1e6)
     if args.record:
         if os.path.exists(args.record) and (not os.path.isdir(args.record) or os.listdir(args.record)):
             raise CliError(f"--record '{args.record}' already exists; choose another bag path")
@@ -395,7 +396,7 @@ def _main(args, interrupts: _Interrupts) -> int:
                             f"{config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}"),
                      true_dead_zone=None if external else config.plant.true_dead_zone, es_start_s=start)
         except OSError as exc:
-            raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
+            raise OutputError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
         write_json(os.path.join(args.out, "summary.json"), summary)
     if failed:
         for name in failed:

@@ -101,7 +101,8 @@ class PlantNode(Node):
                           if self.mode == "lockstep" else None)
         self.u_seq = SequenceCheck(self, _U.name)
         self.u_guard = NanGuard(self, _U.name, "applying the last valid u instead")
-        self.u_gate = InputGate(self, _U.name, self.mode == "lockstep", "motor off (u = 0)")
+        self.u_gate = InputGate(self, _U.name, self.mode == "lockstep", "motor off (u = 0)",   # fail over to
+                                live_s=max(self.command_timeout, 0.1))   # another u only once the watchdog would
         # Real time: the loop thread takes every u that has arrived just before it applies one
         # (_take_commands), as a robot driver reads its command buffer on its own clock; the
         # executor leaves this reader alone, and the reader is best effort (command_reader_qos:
@@ -190,11 +191,7 @@ class PlantNode(Node):
             self.on_u(msg, info)
 
     def on_u(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
-        if not self.u_gate.admit(info):
-            if self.mode == "realtime":
-                with self._u_lock:
-                    self.u_last = 0.0      # two controllers: neither is obeyed, the motor is off
-                    self._last_u_s = None
+        if not self.u_gate.admit(info, msg.data):    # another publisher's u: refused, never applied
             return
         self.u_seq(info)
         value = msg.data
