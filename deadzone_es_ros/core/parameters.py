@@ -91,6 +91,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("plant.model", "string", "physical",
                   "model of the plant: physical (Table 4.1) or clmoesp (§4.2.2)",
                   choices=_model_names, nodes=_PLANT_CTRL),
+    ParameterSpec("plant.driver", "string", "simulated",
+                  "what the plant node steps: simulated = the plant.model behind the true dead-zone; or a robot "
+                  "driver, 'path/to/file.py:factory' or 'package.module:factory', factory(config, options) -> "
+                  "PlantDriver (deadzone_es_ros/core/driver.py); the plant loop's watchdog, saturation and tilt "
+                  "stop apply to either", nodes=_PLANT),
+    ParameterSpec("plant.driver_options", "string", "",
+                  "options of plant.driver, 'key=value,key=value' (the factory gets them as a dict of strings); "
+                  "'' = none", nodes=_PLANT),
     ParameterSpec("true_dead_zone", "double", 2.0, "dead-zone width delta of the actuator D_delta [A] (§4.4.1)",
                   0.0, 100.0, nodes=_PLANT),
     ParameterSpec("tilt_limit", "double", 1.0, "|theta| [rad] at which the plant stops the run", 0.0, 10.0,

@@ -26,6 +26,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ..core.plant_loop import silence_start_after_stall  # noqa: F401 - the plant loop's stall policy, re-exported
+
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
 #: Longest single sleep, so that a stop request is seen within it whatever the period.
@@ -155,16 +157,6 @@ class PeriodicSchedule:
         tick = Tick(self.index, deadline, now, int(missed))
         self.index += 1
         return tick
-
-
-def silence_start_after_stall(silence_start_s: float, last_u_s: float | None, away_s: float, now_s: float) -> float:
-    """When the controller's silence counts from, once the plant resumes after a stall of its own
-    that skipped ``away_s`` of periods: from its last u (or from when the plant began asking, if
-    later), moved on by the time the plant was away, never beyond now. The plant's absence is no
-    silence of the controller's, but what came before it still counts: a plant that keeps missing
-    a period now and then (a loaded host) still trips its watchdog when the controller is gone."""
-    start = silence_start_s if last_u_s is None else max(last_u_s, silence_start_s)
-    return min(start + away_s, now_s)
 
 
 class GcSafePoint:
