@@ -96,7 +96,14 @@ class PlantNode(Node):
             pacing.take_commands = self._take_commands
 
     def _log(self, level: str, line: str) -> None:
-        getattr(self.get_logger(), level)(line)
+        """The runtime's log lines (rclpy ties a severity to the calling line: one call per level)."""
+        logger = self.get_logger()
+        if level == "error":
+            logger.error(line)
+        elif level == "warning":
+            logger.warning(line)
+        else:
+            logger.info(line)
 
     @property
     def running(self) -> bool:
