@@ -243,7 +243,7 @@ def test_a_failed_driver_step_is_counted_publishes_nothing_and_the_loop_goes_on(
     driver = FakeDriver(fail_at={1})
     loop, pacing, outputs, schedule = realtime(driver, clock)
     run_ticks(pacing, schedule, 3, lambda k: (1.0, clock()))
-    assert loop.driver_errors == 1 and loop.k == 2 and len(outputs.of("measurement")) == 2
+    assert loop.driver_failures == 1 and loop.k == 2 and len(outputs.of("measurement")) == 2
 
 
 def test_real_time_stamps_are_the_deadlines_in_ros_time_and_the_latency_counts_from_the_publication():

@@ -249,15 +249,15 @@ def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, actuator_limi
              excitation, has_excitation,
              cosine, amplitude, gain, phase, start_step, delta_hat_min, delta_hat_max, continuous,
              cost_buffer, mopp_buffer, seeker_f, seeker_i,
-             steps, tilt_limit,
-             theta_o, u_o, ua_o, r_o, y_o, d_o, dh_o, j_o, g_o):
+             steps, tilt_limit, y_o,
+             theta_o, u_o, ua_o, r_o, d_o, dh_o, j_o, g_o):
     """``steps`` samples of the loop of :func:`.simulation.run_loop` for every row (rows are
     independent: each runs on its own, one after the other), in its order per step k::
 
         u(k) = command(δ(k)[, y(k)]); u_a(k), y(k), θ(k) = plant(u(k)); update(y, u, u_a);
         δ(k+1), δ̂(k+1), J(k), ξ(k) = seeker(θ(k))
 
-    recording θ, u, u_a, r¹, y, δ(k), δ̂(k+1), J, ξ. As ``run_loop``, the batch stops after the
+    recording y and the series of :data:`SERIES` (θ, u, u_a, r¹, δ(k), δ̂(k+1), J, ξ). As ``run_loop``, the batch stops after the
     first step k at which some row has |θ(k)| > ``tilt_limit`` (or NaN): a row runs only up
     to the earliest such step found so far. State arrays (x, x̂, windows, seeker state) are
     updated in place. Returns (steps done, k of the stop or −1)."""
@@ -311,6 +311,11 @@ def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, actuator_limi
     return limit, stop
 
 
+#: The series :func:`run_rows` writes, in the order of its last arguments (after ``y_o``). A
+#: series of the topology table that is not here makes the simulator run the step objects for
+#: it (``compiled_unsupported`` names it; ``path="compiled"`` refuses with that line).
+SERIES = ("theta", "u", "u_applied", "excitation", "delta", "delta_hat", "cost", "gradient")
+
 KERNELS = (plant_measure, plant_step, controller_command, controller_update, moving_sum_push, seeker_step,
            run_rows)
 
@@ -328,9 +333,9 @@ def warm_up() -> float:
              np.zeros((rows, n)), np.zeros(steps), False,
              np.ones(4), np.zeros(rows), np.zeros(rows), 0, 0, 0.0, 1.0, True,
              np.zeros((rows, 2)), np.zeros((rows, 4)), np.zeros((rows, 4)), np.zeros((rows, 3), np.int64),
-             steps, np.inf, *(np.zeros((rows, steps)),) * 4, f3, *(np.zeros((rows, steps)),) * 4)
+             steps, np.inf, f3, *(np.zeros((rows, steps)),) * len(SERIES))
     return time.perf_counter() - start
 
 
-__all__ = ["COMPILED", "CACHE_PROBLEM", "KERNELS", "plant_measure", "plant_step", "controller_command",
+__all__ = ["COMPILED", "CACHE_PROBLEM", "SERIES", "KERNELS", "plant_measure", "plant_step", "controller_command",
            "controller_update", "moving_sum_push", "seeker_step", "run_rows", "warm_up"]

@@ -110,7 +110,7 @@ class PlantLoop:
         self.late_controls = 0
         self.missed_steps = 0
         self.watchdog_trips = 0
-        self.driver_errors = 0
+        self.driver_failures = 0
         self.late_at_ns: list[int] = []
         self.stalls_at: list[tuple[int, int]] = []
         self.latencies_us = Histogram(width=10.0, bins=10_000)     # 10 µs bins to 100 ms: fixed memory
@@ -167,7 +167,7 @@ class PlantLoop:
     def driver_failed(self, exc: DriverError) -> None:
         """Hook: the driver's link failed for this step: counted, nothing published; said once
         per run of failures."""
-        self.driver_errors += 1
+        self.driver_failures += 1
         if not self._driver_failing:
             self._driver_failing = True
             self.log("error", f"driver: {exc}; nothing published for this step (watchdog and tilt stop "
@@ -210,7 +210,7 @@ class PlantLoop:
     # -- report --------------------------------------------------------------------------------
     def report(self) -> dict:
         return {"ticks": self.k, "late_controls": self.late_controls, "missed_steps": self.missed_steps,
-                "watchdog_trips": self.watchdog_trips, "driver_errors": self.driver_errors,
+                "watchdog_trips": self.watchdog_trips, "driver_failures": self.driver_failures,
                 "control_latency_us": self.latencies_us.percentiles()}
 
     def realtime_report(self) -> dict:

@@ -36,10 +36,22 @@ from .extremum_seeker import ExtremumSeeker
 from .lqg import LqgController
 from .loop import build_controller, build_plant, build_seeker
 from .plant import WheelPlant
+from .seeker_runtime import seeker_series
 from .topology import SERIES_TOPICS
 
 #: Signals recorded per step: every series of the topology table plus the applied input.
 SIGNALS = tuple(SERIES_TOPICS) + ("u_applied",)
+#: The seeker's series recorded from its step's output, by name (:func:`.seeker_runtime.seeker_series`:
+#: a series topic without a SeekerOutput field is refused here, at import, by name). δ is the
+#: loop's own: δ(k), the input of step k, is recorded before the step.
+SEEKER_SIGNALS = tuple(name for name in seeker_series() if name != "delta")
+#: The signals the loop records itself (the rest of SIGNALS are the seeker's).
+LOOP_SIGNALS = ("theta", "u", "u_applied", "excitation", "delta")
+_UNRECORDED = set(SIGNALS) - set(LOOP_SIGNALS) - set(SEEKER_SIGNALS)
+if _UNRECORDED:
+    raise ValueError(f"series {', '.join(sorted(_UNRECORDED))} of the topology table are published by a node "
+                     "the offline simulator does not step (core/simulation.py records the loop's and the "
+                     "seeker's series only)")
 #: Also recorded: the measured outputs y(k) (what /measurement carries besides u_applied),
 #: shape (batch, steps, p) — the identification data with ``u_applied`` and ``excitation``.
 OUTPUTS = "y"
@@ -89,8 +101,8 @@ def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeke
     check_memory(steps, batch, plant.model.C.shape[0])
     out = {name: np.zeros((batch, steps)) for name in SIGNALS}
     out[OUTPUTS] = y_o = np.zeros((batch, steps, plant.model.C.shape[0]))
-    theta_o, u_o, ua_o, r_o = out["theta"], out["u"], out["u_applied"], out["excitation"]
-    d_o, dh_o, j_o, g_o = out["delta"], out["delta_hat"], out["cost"], out["gradient"]
+    theta_o, u_o, ua_o, r_o, d_o = (out[name] for name in LOOP_SIGNALS)
+    seeker_o = [(name, out[name]) for name in SEEKER_SIGNALS]
     current = controller.estimator_form == "current"
     reason = None
     k = 0
@@ -109,9 +121,8 @@ def run_loop(plant: WheelPlant, controller: LqgController, seeker: ExtremumSeeke
         r_o[:, k] = controller.last_excitation
         y_o[:, k] = y
         d_o[:, k] = delta
-        dh_o[:, k] = result.delta_hat
-        j_o[:, k] = result.cost
-        g_o[:, k] = result.gradient
+        for name, series in seeker_o:          # δ̂(k+1), J(k), ξ(k), … by name
+            series[:, k] = getattr(result, name)
         if not np.abs(theta).max() <= tilt_limit:  # also true for NaN
             reason = f"|theta| exceeded the tilt limit {tilt_limit:g} rad at step {k}"
             k += 1
@@ -125,6 +136,10 @@ def compiled_unsupported(plant: WheelPlant, controller: LqgController, seeker: E
 
     if not kernels.COMPILED:
         return "numba is not available"
+    missing = [name for name in SIGNALS if name not in kernels.SERIES]
+    if missing:
+        return (f"series {', '.join(missing)}, which the compiled kernels do not compute "
+                "(core/kernels.py SERIES; the step objects do)")
     if type(plant) is not WheelPlant or type(controller) is not LqgController or type(seeker) is not ExtremumSeeker:
         return "step objects of other classes"
     if type(seeker.estimator) is not MoppEstimator:
@@ -170,6 +185,7 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
         _rows(cost.total, batch), _rows(window.total, batch), _rows(seeker.delta_hat, batch),
         _rows(seeker.delta, batch)], axis=1))
     seeker_i = np.tile(np.array([seeker.k, cost.index, window.index], dtype=np.int64), (batch, 1))
+    series = [out[name] for name in kernels.SERIES]
     done, stop = kernels.run_rows(
         _matrix(model.A), _matrix(model.B), _matrix(model.C), _matrix(model.D), bool(model.has_feedthrough),
         int(model.theta_state), _rows(plant.true_dead_zone, batch), float(plant.actuator_limit), _matrix(plant.x),
@@ -180,9 +196,7 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
         int(config.start_step), float(config.delta_hat_min), float(config.delta_hat_max),
         config.mopp_fill == "continuous",
         _matrix(cost.buffer), _matrix(window.buffer), seeker_f, seeker_i,
-        int(steps), float(tilt_limit),
-        out["theta"], out["u"], out["u_applied"], out["excitation"], out[OUTPUTS], out["delta"], out["delta_hat"],
-        out["cost"], out["gradient"])
+        int(steps), float(tilt_limit), out[OUTPUTS], *series)
     if stop >= 0:
         reason = f"|theta| exceeded the tilt limit {tilt_limit:g} rad at step {stop}"
         return {name: arr[:, :done] for name, arr in out.items()}, done, reason
@@ -257,5 +271,5 @@ def static_cost_map(config: ExperimentConfig, delta_hats, t_end: float = 100.0, 
     return result["cost"][:, tail:].mean(axis=1)
 
 
-__all__ = ["SIGNALS", "OUTPUTS", "SimulationResult", "build_loop", "run_loop", "run_compiled",
+__all__ = ["SIGNALS", "SEEKER_SIGNALS", "LOOP_SIGNALS", "OUTPUTS", "SimulationResult", "build_loop", "run_loop", "run_compiled",
            "compiled_unsupported", "simulate", "simulate_batch", "static_cost_map"]

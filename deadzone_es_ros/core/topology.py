@@ -61,6 +61,7 @@ class Topic:
     lockstep_only: bool = False
     per_step_extra: int = 0            # lockstep: messages beyond one per step (u(N), δ(N))
     run_series: bool = True            # one of the loop's signals that summaries, plots and series.csv show
+    panel: bool = False                # a panel of its own in the run plots, below Fig 4.5's four (label)
 
     @property
     def relative(self) -> str:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import sys
 
-from ...io.plotting import plot_run
+from ...io.plotting import extra_panels, plot_run
 from ..errors import CliError
 from ._common import add_namespace_argument, check_output, load_run
 from ._plot_output import check_plot_output
@@ -33,7 +33,7 @@ def main(args) -> int:
         title += " (truncated)"
     try:
         plot_run(run.time, run["delta_hat"], run["theta"], run["cost"], run["gradient"], out, title=title,
-                 true_dead_zone=run.true_dead_zone, es_start_s=es_start)
+                 true_dead_zone=run.true_dead_zone, es_start_s=es_start, extra=extra_panels(run.signals))
     except OSError as exc:
         raise CliError(f"cannot write '{out}': {exc.strerror or exc}") from None
     print(out)

@@ -329,7 +329,7 @@ def _main(args, interrupts: _Interrupts) -> int:
     write_json(args.json, summary)
     print(json.dumps(summary, indent=2, sort_keys=True), flush=True)
     if args.out:
-        from ...io.plotting import plot_run
+        from ...io.plotting import extra_panels, plot_run
 
         start = config.seeker.start_step * config.sample_time if config.seeker.start_step >= 0 else None
         try:
@@ -338,9 +338,12 @@ def _main(args, interrupts: _Interrupts) -> int:
                      series["gradient"][:steps], summary["png"],
                      title=f"{config.plant.model} model ({args.mode} graph), true δ = "
                            f"{config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
-                     true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
+                     true_dead_zone=config.plant.true_dead_zone, es_start_s=start,
+                     extra=extra_panels(series, steps))
         except OSError as exc:
             raise CliError(f"cannot write into --out '{args.out}': {exc.strerror or exc}") from None
+        except ValueError as exc:          # a panel series the run did not observe (extra_panels)
+            raise CliError(f"cannot plot into --out '{args.out}': {exc}") from None
         write_json(os.path.join(args.out, "summary.json"), summary)
     if failed:
         for name in failed:

@@ -64,7 +64,7 @@ def main(args) -> int:
 
 
 def _write_outputs(out: str, config, result, summary) -> None:
-    from ...io.plotting import plot_run
+    from ...io.plotting import extra_panels, plot_run
 
     write_series(os.path.join(out, "series.csv"), result)
     write_identification_data(os.path.join(out, "identification.csv"), result)
@@ -72,5 +72,5 @@ def _write_outputs(out: str, config, result, summary) -> None:
     plot_run(result.time, result["delta_hat"], result["theta"], result["cost"], result["gradient"],
              os.path.join(out, "run.png"),
              title=f"{config.plant.model} model, true δ = {config.plant.true_dead_zone:g}, K = {config.seeker.gain:g}",
-             true_dead_zone=config.plant.true_dead_zone, es_start_s=start)
+             true_dead_zone=config.plant.true_dead_zone, es_start_s=start, extra=extra_panels(result.signals))
     write_json(os.path.join(out, "summary.json"), summary)
