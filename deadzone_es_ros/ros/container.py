@@ -52,7 +52,7 @@ def _refuse(problem: str) -> None:
 def parse_options(argv: list[str]) -> argparse.Namespace:
     """The container's own options (``argv`` without the program; before ``--ros-args``); a bad
     one, or bad ROS arguments: one line, exit 2."""
-    from rclpy._rclpy_pybind11 import RCLError
+    from .executor import RCLError
 
     try:
         argv = remove_ros_args(argv)

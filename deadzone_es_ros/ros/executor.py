@@ -1,10 +1,19 @@
-"""The executor of every node process: a lean SingleThreadedExecutor, with a version check.
+"""The executor of every node process, and the one module that uses rclpy's private API.
 
 :class:`LeanExecutor` relies on rclpy internals (the wait-set and entity APIs of rclpy 7.1,
 ROS 2 Jazzy). :func:`make_executor` uses it only on that rclpy and falls back to rclpy's own
 ``SingleThreadedExecutor`` on any other (saying so once on stderr); ``DEADZONE_ES_EXECUTOR``
 = ``single`` | ``events`` | ``lean`` overrides the choice (``deadzone-es bench graph``
 compares them).
+
+Every other use of rclpy internals in the package goes through this module, behind the same
+version guard (:data:`SUPPORTED_RCLPY`, :func:`private_api_supported`), each with a fallback on
+another rclpy: :func:`take_queued` (taking a subscription's queued messages in the calling
+thread: the real-time plant's /u, the controller's backlog; elsewhere the executor delivers
+them and there is no catch-up), :func:`parameter_overrides` (the ``-p`` / parameter-file
+values a node was given: unknown names, renamed parameters), :data:`RCLError` (what rcl raises
+for bad ROS arguments). :func:`private_api_problems` lists what a new rclpy changed;
+``tests/test_private_api.py`` fails on it loudly.
 """
 
 from __future__ import annotations
@@ -49,10 +58,75 @@ def lean_supported() -> bool:
     return rclpy_version().startswith(SUPPORTED_RCLPY)
 
 
+_SUPPORTED: bool | None = None
+
+
+def private_api_supported() -> bool:
+    """This rclpy is one whose internals this module was written against (cached)."""
+    global _SUPPORTED
+    if _SUPPORTED is None:
+        _SUPPORTED = lean_supported()
+    return _SUPPORTED
+
+
+try:                     # rcl's error for bad ROS arguments (a RuntimeError); rclpy 7.1 has it here
+    from rclpy._rclpy_pybind11 import RCLError
+except ImportError:      # another rclpy: every RuntimeError
+    RCLError = RuntimeError
+
+
+def parameter_overrides(node) -> dict:
+    """The parameter values ``node`` was given (``-p``, parameter files), name -> Parameter, the
+    node's own dict (a caller may add a renamed parameter's value under its new name); {} where
+    this rclpy keeps them elsewhere (then unknown names are not reported)."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    return overrides if isinstance(overrides, dict) else {}
+
+
+def can_take() -> bool:
+    """Whether :func:`take_queued` works on this rclpy (otherwise it takes nothing: the
+    executor delivers every message)."""
+    return private_api_supported()
+
+
+def private_api_problems() -> list[str]:
+    """What of rclpy's private API this module uses is missing or changed (empty: all there)."""
+    problems = []
+    version = rclpy_version()
+    if not version.startswith(SUPPORTED_RCLPY):
+        problems.append(f"rclpy {version} is not one of {SUPPORTED_RCLPY}")
+    try:
+        from rclpy._rclpy_pybind11 import RCLError as error
+        if not issubclass(error, RuntimeError):
+            problems.append("rclpy._rclpy_pybind11.RCLError is no RuntimeError")
+    except ImportError as exc:
+        problems.append(f"rclpy._rclpy_pybind11.RCLError: {exc}")
+    import inspect
+
+    from rclpy.node import Node
+
+    source = inspect.getsource(Subscription)
+    for name in ("_callback_type", "raw", "msg_type", "handle"):
+        if f"self.{name}" not in source and not hasattr(Subscription, name):
+            problems.append(f"rclpy.subscription.Subscription has no {name}")
+    if not hasattr(Subscription, "CallbackType"):
+        problems.append("rclpy.subscription.Subscription has no CallbackType")
+    if not hasattr(_rclpy, "Subscription") or not hasattr(_rclpy.Subscription, "take_message"):
+        problems.append("rclpy's C extension has no Subscription.take_message")
+    if not hasattr(_rclpy, "WaitSet"):
+        problems.append("rclpy's C extension has no WaitSet")
+    if "self._parameter_overrides" not in inspect.getsource(Node.__init__):
+        problems.append("rclpy.node.Node no longer sets _parameter_overrides")
+    return problems
+
+
 def take_queued(sub, drain: bool = True) -> int:
     """Take the queued messages of subscription ``sub`` (one, or all with ``drain``) and run its
     callback on each, oldest first, in the calling thread. Returns how many. The executor's way
-    of handling a ready subscription, and the real-time plant's way of reading /u at a tick."""
+    of handling a ready subscription, and the real-time plant's way of reading /u at a tick.
+    On an rclpy this module does not know: 0 (:func:`can_take`; the executor delivers them)."""
+    if not private_api_supported():
+        return 0
     handled = 0
     while True:
         try:

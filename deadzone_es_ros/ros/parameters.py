@@ -22,6 +22,7 @@ from ..core.config import ExperimentConfig, build_config
 from ..core.errors import ConfigError
 from ..core.models import model_presets
 from ..core.parameters import RENAMED, SPECS, ParameterSpec, check_value, did_you_mean, specs_for
+from .executor import parameter_overrides
 
 _TYPES = {"bool": Parameter.Type.BOOL, "double": Parameter.Type.DOUBLE, "integer": Parameter.Type.INTEGER,
           "string": Parameter.Type.STRING, "double_array": Parameter.Type.DOUBLE_ARRAY}
@@ -53,7 +54,7 @@ def _declare(node: Node, spec: ParameterSpec) -> Any:
     try:
         value = node.declare_parameter(spec.name, _ros_default(spec), descriptor(spec)).value
     except (InvalidParameterValueException, InvalidParameterTypeException):
-        overrides = getattr(node, "_parameter_overrides", {})
+        overrides = parameter_overrides(node)
         value = overrides[spec.name].value if spec.name in overrides else None
         check_value(spec, list(value) if isinstance(value, (list, tuple)) else value)   # the one-line reason
         raise ConfigError(f"parameter '{spec.name}': {value!r} rejected ({spec.kind} expected)") from None
@@ -66,7 +67,7 @@ def unknown_overrides(node: Node) -> list[str]:
     """Parameter names given to this node (``-p``, parameter files) that no node of the
     package declares: typos, or names of another package."""
     known = set(SPECS) | set(RENAMED) | _ROS_PARAMETERS
-    return sorted(name for name in getattr(node, "_parameter_overrides", {}) if name not in known
+    return sorted(name for name in parameter_overrides(node) if name not in known
                   and not name.startswith("qos_overrides."))
 
 
@@ -81,7 +82,7 @@ def declare_node_parameters(node: Node, node_kind: str) -> ExperimentConfig:
         raise ConfigError(f"parameter '{unknown[0]}' is unknown{did_you_mean(unknown[0])}"
                           + (f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else ""))
     values: dict[str, Any] = {}
-    overrides = getattr(node, "_parameter_overrides", {})
+    overrides = parameter_overrides(node)
     for old, new in RENAMED.items():       # an old parameter file: take the value under its new name
         if old in overrides and new not in overrides:
             overrides[new] = overrides[old]

@@ -32,6 +32,42 @@ from .qos import dump_qos_profiles, topic_profiles
 from .schemas import message_definition, type_description_hash
 
 
+#: mcap (Python) releases whose private chunk-closing method :func:`chunk_closer` was written and
+#: tested against. This is the package's one use of mcap's private API.
+SUPPORTED_MCAP = ("1.",)
+_PRIVATE_FINALIZE = "_Writer__finalize_chunk"
+
+
+def mcap_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("mcap")
+    except Exception:  # noqa: BLE001 - not installed as a distribution
+        return "unknown"
+
+
+def mcap_private_problems() -> list[str]:
+    """What of mcap's private API :func:`chunk_closer` uses is missing or changed (empty: all there)."""
+    from mcap.writer import Writer
+
+    problems = []
+    if not mcap_version().startswith(SUPPORTED_MCAP):
+        problems.append(f"mcap {mcap_version()} is not one of {SUPPORTED_MCAP}")
+    if not callable(getattr(Writer, _PRIVATE_FINALIZE, None)):
+        problems.append(f"mcap.writer.Writer has no {_PRIVATE_FINALIZE} (the method that closes the open chunk)")
+    return problems
+
+
+def chunk_closer(writer):
+    """``close()`` of the open chunk of an mcap ``Writer`` (so that a flush leaves every message
+    but the last flush period's readable after a SIGKILL), or None on an mcap this module does
+    not know (chunks then close at ``chunk_size`` only: a killed recorder loses more)."""
+    if not mcap_version().startswith(SUPPORTED_MCAP):
+        return None
+    return getattr(writer, _PRIVATE_FINALIZE, None)
+
+
 @dataclass
 class _Topic:
     name: str
@@ -72,7 +108,7 @@ class BagWriter:
 
         self._writer.start(profile="ros2", library=library or
                            f"deadzone_es_ros {__version__} io.bag; mcap python {getattr(mcap, '__version__', '?')}")
-        self._finalize_chunk = getattr(self._writer, "_Writer__finalize_chunk", None)
+        self._finalize_chunk = chunk_closer(self._writer)
         self._lock = threading.Lock()
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}

@@ -34,7 +34,7 @@ from ...core.driver import load_driver
 from ...core.loop import plant_model
 from ...core.plant_loop import EVENTS_KEPT, PACINGS, TILT_EXIT_STATUS, PlantLoop, TiltStop  # noqa: F401 - re-exported
 from ...core.topology import BY_NAME, readers
-from ..executor import take_queued
+from ..executor import can_take, take_queued
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..intra_process import IntraProcessBus, create_publisher, create_subscription
 from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
@@ -88,10 +88,12 @@ class PlantNode(Node):
         # lost sample, and the stale u tipped the robot over, CI).
         self._take_lock = threading.Lock()        # on_u one caller at a time (executors other than lean take too)
         self._wall_offset_ns = time.time_ns() - time.monotonic_ns()
+        # (on an rclpy whose internals are unknown, executor.can_take(): the executor delivers /u)
+        taken = pacing.takes_commands and can_take()
         callback = self._on_u_taken if pacing.takes_commands else self.on_u
         self.sub_u = self.u_gate.subscription = create_subscription(self, intra_process, Float64, _U, callback,
                                                                     command_reader_qos(_U.name, self.mode))
-        if pacing.takes_commands:
+        if taken:
             self.sub_u.taken_by_owner = True      # LeanExecutor: not in its wait set
             pacing.take_commands = self._take_commands
 

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import rclpy  # noqa: E402
-from rclpy._rclpy_pybind11 import RCLError  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
@@ -40,7 +39,7 @@ from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, message_def
 from ...io.cdr import clock_stamp_ns  # noqa: E402
 from ...io.parameter_files import load_parameter_files  # noqa: E402
 from ..environment import RECORDER_PROGRESS_FILE, REPORT_DIR_ENV  # noqa: E402
-from ..executor import make_executor  # noqa: E402
+from ..executor import RCLError, make_executor  # noqa: E402
 from ..guards import SequenceTracker, sequence_number  # noqa: E402
 from ..message_types import UnknownMessageType, message_class  # noqa: E402
 from ..qos import topic_qos  # noqa: E402
