@@ -356,3 +356,20 @@ def test_driver_options_parse_as_key_value_pairs():
     assert parse_options(" a=1 , b = two,") == {"a": "1", "b": "two"}
     with pytest.raises(ConfigError, match="given twice"):
         parse_options("a=1,a=2")
+
+
+def test_the_plant_node_refuses_a_driver_it_cannot_load_in_one_line_with_status_2(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from tests.paths import ros_domain
+
+    env = {**os.environ, "ROS_DOMAIN_ID": str(ros_domain(61)), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    done = subprocess.run([sys.executable, "-m", "deadzone_es_ros.ros.nodes.plant", "--ros-args",
+                           "-p", f"plant.driver:={tmp_path}/nowhere.py:make"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 2, done.stderr
+    errors = [line for line in done.stderr.splitlines() if "error" in line]
+    assert errors == [f"plant: error: parameter 'plant.driver': no such file '{tmp_path}/nowhere.py'"], done.stderr
+    assert "Traceback" not in done.stderr
