@@ -97,7 +97,7 @@ class SimulatedDriver:
             return DriverSample(y, theta, applied)
         self._advance()
         applied, y_arr, theta = plant.step(np.array([u]))
-        return DriverSample(tuple(float(v) for v in y_arr[0]), float(theta[0]), float(applied[0]))
+        return DriverSample(tuple(y_arr[0].tolist()), float(theta[0]), float(applied[0]))
 
     def _advance(self) -> None:
         if self._pending:
@@ -110,7 +110,7 @@ class SimulatedDriver:
         self._advance()
         if self.can_prepare:
             plant = self.plant
-            self._ready = (tuple(float(v) for v in plant.measure()[0]), float(plant.theta[0]))
+            self._ready = (tuple(plant.measure()[0].tolist()), float(plant.theta[0]))
 
     def close(self) -> None:
         pass
