@@ -32,7 +32,7 @@ from std_msgs.msg import Float64
 
 from ...core.driver import load_driver
 from ...core.loop import plant_model
-from ...core.plant_loop import EVENTS_KEPT, PACINGS, TILT_EXIT_STATUS, PlantLoop, TiltStop  # noqa: F401 - re-exported
+from ...core.plant_loop import PACINGS, TILT_EXIT_STATUS, PlantLoop, TiltStop
 from ...core.topology import BY_NAME, readers
 from ..executor import can_take, take_queued
 from ..guards import InputGate, NanGuard, SequenceCheck
