@@ -206,12 +206,12 @@ def twin_actuate(x, delay_buffer, sensor_i, P, S, u, dz_positive, dz_negative):
 
 @_jit(inline=False)
 def run_rows_twin(P, S, x, sensor_f, delay_buffer, sensor_i, dz_positive, dz_negative, noise, has_noise,
-                  Ac, Bc, Cc, Dc, controller_feedthrough, K, L, M, current, kalman_applied, x_hat,
+                  Ac, Bc, Cc, Dc, controller_feedthrough, K, L, M, current, kalman_input, x_hat,
                   excitation, has_excitation,
                   cosine, amplitude, gain, phase, start_step, delta_hat_min, delta_hat_max, continuous,
                   cost_buffer, mopp_buffer, seeker_f, seeker_i,
-                  steps, tilt_limit,
-                  theta_o, u_o, ua_o, r_o, y_o, d_o, dh_o, j_o, g_o):
+                  steps, tilt_limit, y_o,
+                  theta_o, u_o, ua_o, r_o, d_o, dh_o, j_o, g_o):
     """:func:`.kernels.run_rows` with the twin as the plant: per step k, y(k), θ̂(k) = sense;
     u(k) = command(δ(k)[, y(k)]); u_a(k) = actuate(u(k)) (x → x(k+1)); update; seeker(θ̂(k))."""
     rows = x.shape[0]
@@ -243,8 +243,8 @@ def run_rows_twin(P, S, x, sensor_f, delay_buffer, sensor_i, dz_positive, dz_neg
                 theta = twin_sense(xr, sfr, S, 0.0, 0.0, 0.0, y)
             u = controller_command(xh, K, Cc, M, current, y, delta, r1, has_excitation, innovation)
             u_applied = twin_actuate(xr, buf, sir, P, S, u, dzp, dzn)
-            controller_update(xh, Ac, Bc, Cc, Dc, controller_feedthrough, L, current, kalman_applied, y, u,
-                              u_applied, innovation, controller_scratch)
+            controller_update(xh, Ac, Bc, Cc, Dc, controller_feedthrough, L, current, kalman_input, y, u,
+                              u_applied, delta, innovation, controller_scratch)
             _, delta_hat, cost, gradient = seeker_step(theta, cost_r, mopp_r, sf, si, cosine, a, g, phase,
                                                        start_step, delta_hat_min, delta_hat_max, continuous)
             theta_o[r, k] = theta

@@ -177,7 +177,7 @@ def _spin_until(rclpy, node, stop_at: float | None, tick, tick_period: float) ->
     """Spin until ``stop_at``, ``tick()`` returns False, or Ctrl-C / SIGTERM. rclpy's handler of
     those signals shuts the context down; one that lands between the ``ok()`` check and the wait
     makes rcl refuse the wait set (RCLError): that is the signal too, not a failure."""
-    from rclpy._rclpy_pybind11 import RCLError
+    from ...ros.executor import RCLError
     from rclpy.executors import ExternalShutdownException
 
     next_tick = time.monotonic() + tick_period
