@@ -203,3 +203,19 @@ def test_study_sweeps_a_twin_non_ideality_one_run_per_value(tmp_path):
     rows = json.loads((out / "study.json").read_text())["rows"]
     assert [row["value"] for row in rows] == [0, 1]
     assert rows[0]["final_cost"] != rows[1]["final_cost"]
+
+
+def test_the_real_time_driver_of_the_twin_reports_the_twins_own_applied_input():
+    """The simulated driver's real-time shortcut (outputs computed before the deadline, D_δ(u)
+    at it) would apply the symmetric D_δ: the twin's asymmetric, delayed actuator is stepped
+    whole, so prepare() between steps changes no value (what the plant node publishes)."""
+    from deadzone_es_ros.core.driver import SimulatedDriver
+
+    config = load_config([PHYSICAL], **{"plant.model": "nonlinear", "plant.dead_zone_positive": 2.2,
+                                        "plant.dead_zone_negative": 1.8, "plant.input_delay": 1})
+    realtime, reference = SimulatedDriver(config), SimulatedDriver(config)
+    assert not realtime.can_prepare
+    for k in range(400):
+        u = 4.0 * np.sin(0.05 * k)
+        realtime.prepare()
+        assert realtime.step(u) == reference.step(u)

@@ -27,6 +27,7 @@ from .config import ExperimentConfig
 from .dead_zone import dead_zone
 from .errors import ConfigError
 from .loop import build_plant
+from .plant import WheelPlant
 
 #: The value of ``plant.driver`` that selects :class:`SimulatedDriver`.
 SIMULATED = "simulated"
@@ -78,8 +79,10 @@ class SimulatedDriver:
                               f"(got '{sorted(options)[0]}')")
         self.plant = plant = build_plant(config)
         self.output_names = tuple(plant.model.output_names)
-        self.can_prepare = (not plant.model.has_feedthrough and not plant.measurement_noise_std
-                            and not plant.process_noise_std)
+        # the linear WHEEL only: the twin's applied input has its own dead-zone widths and delay
+        # (core/twin.py), which the shortcut's D_δ(u) below does not know
+        self.can_prepare = (type(plant) is WheelPlant and not plant.model.has_feedthrough
+                            and not plant.measurement_noise_std and not plant.process_noise_std)
         self._u = np.zeros(1)
         self._pending = False       # a prepared step's state advance is still to do
         self._ready: tuple[tuple[float, ...], float] | None = None
