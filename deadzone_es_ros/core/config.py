@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from .dead_zone_schedule import DeadZoneSchedule, parse_schedule
 from .errors import ConfigError
 from .parameters import check_parameters
 
@@ -27,6 +28,7 @@ class PlantConfig:
     measurement_noise_std: float
     seed: int
     actuator_limit: float = float("inf")
+    dead_zone_schedule: "DeadZoneSchedule | None" = None   # drift of the true δ; None = constant
 
 
 @dataclass(frozen=True)
@@ -118,7 +120,8 @@ def build_config(params: Mapping[str, Any]) -> ExperimentConfig:
     plant = PlantConfig(model=v["plant.model"], true_dead_zone=v["true_dead_zone"], tilt_limit=v["tilt_limit"],
                         process_noise_std=v["process_noise_std"],
                         measurement_noise_std=v["measurement_noise_std"], seed=v["seed"],
-                        actuator_limit=v["actuator_limit"])
+                        actuator_limit=v["actuator_limit"],
+                        dead_zone_schedule=parse_schedule(v["plant.dead_zone_schedule"]))
     controller = ControllerConfig(
         design_model=v["controller.design_model"] or v["plant.model"],
         state_weight=v["controller.state_weight"], input_weight=v["controller.input_weight"],

@@ -244,7 +244,7 @@ def seeker_step(theta, cost_buffer, mopp_buffer, state_f, state_i, cosine, ampli
 
 # -- the fused loop ---------------------------------------------------------------------------------
 @_jit(inline=False)
-def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, actuator_limit, x,
+def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, dz_offset, has_schedule, actuator_limit, x,
              Ac, Bc, Cc, Dc, controller_feedthrough, K, L, M, current, kalman_applied, x_hat,
              excitation, has_excitation,
              cosine, amplitude, gain, phase, start_step, delta_hat_min, delta_hat_max, continuous,
@@ -257,7 +257,8 @@ def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, actuator_limi
         u(k) = command(δ(k)[, y(k)]); u_a(k), y(k), θ(k) = plant(u(k)); update(y, u, u_a);
         δ(k+1), δ̂(k+1), J(k), ξ(k) = seeker(θ(k))
 
-    recording θ, u, u_a, r¹, y, δ(k), δ̂(k+1), J, ξ. As ``run_loop``, the batch stops after the
+    recording θ, u, u_a, r¹, y, δ(k), δ̂(k+1), J, ξ. With ``has_schedule`` the true width of
+    step k is max(true_dead_zone[r] + dz_offset[k], 0) (:meth:`.WheelPlant.dead_zone_now`). As ``run_loop``, the batch stops after the
     first step k at which some row has |θ(k)| > ``tilt_limit`` (or NaN): a row runs only up
     to the earliest such step found so far. State arrays (x, x̂, windows, seeker state) are
     updated in place. Returns (steps done, k of the stop or −1)."""
@@ -288,7 +289,8 @@ def run_rows(A, B, C, D, feedthrough, theta_index, true_dead_zone, actuator_limi
             if current:
                 plant_measure(xr, C, y_measured)
             u = controller_command(xh, K, Cc, M, current, y_measured, delta, r1, has_excitation, innovation)
-            u_applied, theta = plant_step(xr, A, B, C, D, feedthrough, theta_index, dz, actuator_limit, u, y,
+            width = _maximum(dz + dz_offset[k], 0.0) if has_schedule else dz
+            u_applied, theta = plant_step(xr, A, B, C, D, feedthrough, theta_index, width, actuator_limit, u, y,
                                           plant_scratch)
             controller_update(xh, Ac, Bc, Cc, Dc, controller_feedthrough, L, current, kalman_applied, y, u,
                               u_applied, innovation, controller_scratch)
@@ -323,7 +325,8 @@ def warm_up() -> float:
     start = time.perf_counter()
     n, p, steps, rows = 2, 1, 2, 1
     f2, f1, f3 = np.zeros((n, n)), np.zeros(n), np.zeros((rows, steps, p))
-    run_rows(f2, f1, np.zeros((p, n)), np.zeros(p), False, 0, np.zeros(rows), np.inf, np.zeros((rows, n)),
+    run_rows(f2, f1, np.zeros((p, n)), np.zeros(p), False, 0, np.zeros(rows), np.zeros(1), False, np.inf,
+             np.zeros((rows, n)),
              f2, f1, np.zeros((p, n)), np.zeros(p), False, f1, np.zeros((n, p)), np.zeros((n, p)), False, True,
              np.zeros((rows, n)), np.zeros(steps), False,
              np.ones(4), np.zeros(rows), np.zeros(rows), 0, 0, 0.0, 1.0, True,

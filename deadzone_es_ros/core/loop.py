@@ -28,7 +28,8 @@ def build_plant(config: ExperimentConfig, batch: int = 1, true_dead_zone=None) -
     """The plant x(k+1) = A x + B D_δ(u) of ``plant.model`` (Fig 2.5)."""
     p = config.plant
     return WheelPlant(plant_model(config), p.true_dead_zone if true_dead_zone is None else true_dead_zone,
-                      batch, p.process_noise_std, p.measurement_noise_std, p.seed, p.actuator_limit)
+                      batch, p.process_noise_std, p.measurement_noise_std, p.seed, p.actuator_limit,
+                      p.dead_zone_schedule, config.sample_time)
 
 
 def build_design(config: ExperimentConfig) -> LqgDesign:

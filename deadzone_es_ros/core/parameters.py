@@ -100,6 +100,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("measurement_noise_std", "double", 0.0, "std of the sensor noise; 0 = deterministic",
                   0.0, 100.0, nodes=_PLANT),
     ParameterSpec("seed", "integer", 0, "seed of the plant's noise", 0, 2**31 - 1, nodes=_PLANT),
+    ParameterSpec("plant.dead_zone_schedule", "string", "",
+                  "drift of the true dead-zone: offset added to true_dead_zone, items separated by ';': "
+                  "'step T D' (jump by D at T s), 'ramp T0 T1 R' (R per s from T0 to T1 s), "
+                  "'random T0 T1 N D SEED' (N seeded steps of +-D in [T0, T1)); '' = none (the thesis)",
+                  nodes=_PLANT),
     ParameterSpec("command_timeout", "double", 0.1,
                   "real time: no valid u for this long [s] and the plant applies u = 0 (motor off) until u "
                   "returns (a watchdog, as ros2_control's command timeouts)", 0.0, 60.0, True, nodes=_PLANT),

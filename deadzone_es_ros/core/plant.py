@@ -51,14 +51,19 @@ class WheelPlant:
     x(0) is the model's ``initial_state``.
 
     Optional noise (input and sensor, Gaussian, seeded) is off by default, so runs are
-    deterministic.
+    deterministic. An optional ``dead_zone_schedule`` (:mod:`.dead_zone_schedule`) makes the
+    true width drift: step k applies δ(k) = max(true_dead_zone + Δδ(k·Ts), 0); without one the
+    width is ``true_dead_zone`` itself (no offset is added).
     """
 
     def __init__(self, model: WheelModel, true_dead_zone, batch: int = 1,
                  process_noise_std: float = 0.0, measurement_noise_std: float = 0.0, seed: int = 0,
-                 actuator_limit: float = np.inf):
+                 actuator_limit: float = np.inf, dead_zone_schedule=None, sample_time: float = 0.01):
         self.model = model
         self.true_dead_zone = true_dead_zone
+        self.dead_zone_schedule = dead_zone_schedule
+        self.sample_time = sample_time
+        self.k = 0                 # index of the next step (the schedule's clock)
         self.actuator_limit = actuator_limit
         self._At = model.A.T.copy()
         self._B = model.B.copy()
@@ -77,6 +82,14 @@ class WheelPlant:
 
     def reset(self) -> None:
         self.x[:] = self._x0
+        self.k = 0
+
+    @property
+    def dead_zone_now(self):
+        """The true width δ the next step applies (``true_dead_zone`` without a schedule)."""
+        if self.dead_zone_schedule is None:
+            return self.true_dead_zone
+        return self.dead_zone_schedule.width(self.true_dead_zone, self.k, self.sample_time)
 
     @property
     def theta(self) -> np.ndarray:
@@ -93,7 +106,8 @@ class WheelPlant:
     def step(self, u):
         """Apply u(k), saturated to ±actuator_limit; return (u_applied, y(k), θ(k)) and advance x."""
         limit = self.actuator_limit
-        u_applied = dead_zone(np.minimum(np.maximum(u, -limit), limit), self.true_dead_zone)
+        u_applied = dead_zone(np.minimum(np.maximum(u, -limit), limit), self.dead_zone_now)
+        self.k += 1
         if self.process_noise_std:
             u_applied = u_applied + self._rng.normal(0.0, self.process_noise_std, u_applied.shape)
         theta = self.x[:, self._theta].copy()

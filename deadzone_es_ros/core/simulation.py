@@ -10,7 +10,8 @@ same arrays) for parameter studies. ``SimulationResult.extra["path"]`` says whic
 
 The compiled path covers the thesis loop: the ``mopp`` estimator (both ``mopp_fill``
 policies), both estimator forms and Kalman inputs, any actuator limit, any excitation r¹
-(precomputed from ``Excitation.value(k)``), without noise. Everything else (the other
+(precomputed from ``Excitation.value(k)``), any dead-zone schedule (Δδ(k) precomputed from
+the plant's schedule), without noise. Everything else (the other
 estimators, process or measurement noise, numba not installed) runs on the object path.
 
 Order of one step k::
@@ -165,6 +166,9 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
     excitation = controller.excitation
     r1 = (np.array([excitation.value(controller._k + k) for k in range(steps)], dtype=float)
           if excitation is not None else np.zeros(1))
+    schedule = plant.dead_zone_schedule
+    dz_offset = (schedule.offsets(plant.k + np.arange(steps), plant.sample_time) if schedule is not None
+                 else np.zeros(1))
     cost, window = seeker._cost, mopp._window
     seeker_f = np.ascontiguousarray(np.stack([
         _rows(cost.total, batch), _rows(window.total, batch), _rows(seeker.delta_hat, batch),
@@ -172,7 +176,8 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
     seeker_i = np.tile(np.array([seeker.k, cost.index, window.index], dtype=np.int64), (batch, 1))
     done, stop = kernels.run_rows(
         _matrix(model.A), _matrix(model.B), _matrix(model.C), _matrix(model.D), bool(model.has_feedthrough),
-        int(model.theta_state), _rows(plant.true_dead_zone, batch), float(plant.actuator_limit), _matrix(plant.x),
+        int(model.theta_state), _rows(plant.true_dead_zone, batch), _matrix(dz_offset), schedule is not None,
+        float(plant.actuator_limit), _matrix(plant.x),
         _matrix(design.A), _matrix(design.B), _matrix(design.C), _matrix(design.D), controller._D is not None,
         _matrix(design.K), _matrix(design.L), _matrix(design.M), controller.estimator_form == "current",
         controller.kalman_input == "applied", _matrix(controller.x_hat), r1, excitation is not None,

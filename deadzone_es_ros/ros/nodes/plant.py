@@ -336,7 +336,7 @@ class PlantNode(Node):
         u_arr[0] = u
         if self._next_y is not None:       # y(k), θ(k) are ready: only D_δ(u(k)) is computed here
             limit = plant.actuator_limit
-            u_applied = float(dead_zone(np.minimum(np.maximum(u_arr, -limit), limit), plant.true_dead_zone)[0])
+            u_applied = float(dead_zone(np.minimum(np.maximum(u_arr, -limit), limit), plant.dead_zone_now)[0])
             y, th = self._next_y, self._next_theta
         else:
             applied, y_arr, theta = plant.step(u_arr)
