@@ -30,6 +30,7 @@ PRESETS: dict[str, tuple[tuple[str, ...], dict]] = {
     "newton": ((), {**_DITHER, "extremum_seeker.gain": 0.01}),
     "lsq": ((), {**_DITHER, "extremum_seeker.gain": 0.03}),
     "secant": (("fast.yaml",), {}),
+    "edge": (("robust.yaml",), {}),
 }
 
 
@@ -77,6 +78,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--starts", default="0,1,3,4", help="comma-separated delta_hat(0) values")
     parser.add_argument("--es-time", type=float, default=100.0, metavar="S", help="seconds of ES per run")
     parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    parser.add_argument("--cases", default="table",
+                        help="comma-separated: table (the estimators above), noise-free, noise, step, ramp, "
+                             "hour (issue 20's goals for config/robust.yaml, goal beside result), or all")
 
 
 def _cell(value: float) -> str:
@@ -84,6 +88,27 @@ def _cell(value: float) -> str:
 
 
 def main(args) -> int:
+    from .es_cases import ALL, parse_cases, run_cases as run_goal_cases
+
+    cases = parse_cases(",".join(ALL) if args.cases.strip() == "all" else args.cases)
+    goals = [name for name in cases if name != "table"]
+    if args.es_time <= 0 or not np.isfinite(args.es_time):
+        from ..cli.errors import CliError
+        raise CliError(f"--es-time must be a positive number of seconds, not {args.es_time:g}")
+    rows, total = ([], 0.0) if "table" not in cases else _table(args)
+    goal_rows = []
+    if goals:
+        goal_rows, goal_wall = run_goal_cases(goals)
+        total += goal_wall
+        print(f"cases wall time {goal_wall:.1f} s")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as handle:
+            json.dump({"rows": rows, "cases": goal_rows, "wall_s": total}, handle, indent=1,
+                      default=lambda v: None if not np.isfinite(v) else v)
+    return 0
+
+
+def _table(args):
     estimators = [e for e in args.estimators.split(",") if e]
     models = [m for m in args.models.split(",") if m]
     starts = [float(v) for v in args.starts.split(",") if v]
@@ -106,8 +131,4 @@ def main(args) -> int:
                   flush=True)
     total = time.perf_counter() - begin
     print(f"total wall time {total:.1f} s")
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump({"rows": rows, "wall_s": total}, handle, indent=1,
-                      default=lambda v: None if not np.isfinite(v) else v)
-    return 0
+    return rows, total

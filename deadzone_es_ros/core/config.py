@@ -76,6 +76,9 @@ class ExtremumSeekerConfig:
     hold_max: int = 8                 # secant: at most this many measuring blocks per hold
     probe_step: float = 0.5           # secant: first probe δ̂0 + h
     step_limit: float = 2.0           # secant: largest move of δ̂ per hold
+    significance: float = 0.01        # edge: one-sided level of a significant J difference
+    edge_margin: float = 0.04         # edge: δ̂ settles this far above the edge
+    watch_holds: int = 3              # edge: quiet holds before a re-measurement below the edge
     theta_limit: float = float("inf")  # |θ| beyond this is implausible: rejected like a non-finite sample
 
     @property
@@ -163,7 +166,9 @@ def _seeker_config(v: Mapping[str, Any]) -> ExtremumSeekerConfig:
         lsq_window=v["extremum_seeker.lsq_window"], hold_period=v["extremum_seeker.hold_period"],
         hold_settle=v["extremum_seeker.hold_settle"], hold_measure=v["extremum_seeker.hold_measure"],
         hold_tolerance=v["extremum_seeker.hold_tolerance"], hold_max=v["extremum_seeker.hold_max"],
-        probe_step=v["extremum_seeker.probe_step"], step_limit=v["extremum_seeker.step_limit"])
+        probe_step=v["extremum_seeker.probe_step"], step_limit=v["extremum_seeker.step_limit"],
+        significance=v["extremum_seeker.significance"], edge_margin=v["extremum_seeker.edge_margin"],
+        watch_holds=v["extremum_seeker.watch_holds"])
 
 
 __all__ = ["ConfigError", "PlantConfig", "ControllerConfig", "ExtremumSeekerConfig", "ExperimentConfig",

@@ -472,6 +472,241 @@ class SecantEstimator:
         return delta_hat - target
 
 
+class EdgeEstimator(SecantEstimator):
+    """Noise-aware, tracking hold-and-measure seeker for a dead-zone map with a flat side (issue 20).
+
+    The holds are the secant's (δ held for whole limit-cycle periods P, settle, then blocks of
+    M = ``hold_measure``·P samples, J = RMS(θ) per block, P auto-tuned from θ). What differs is
+    what a hold's J is trusted for:
+
+    * **The noise of J is measured.** Each hold has at least two blocks; differences of repeated
+      blocks at one δ give σ = 1.4826·median|ΔJ|/√2 over the last ``NOISE_PAIRS`` pairs (robust
+      to the odd outlier). Pairs come from the θ before the start (``auto_tune``: whole periods
+      at δ̂0), from blocks after the first of a hold, and from holds at an unchanged δ; the first
+      block after a move is never paired (its transient is not noise). A hold ends when its last
+      two blocks do not differ significantly (the test below), at most ``hold_max`` blocks;
+      its J is the mean of its last two blocks.
+    * **A difference counts only when significant.** J_a and J_b (each the mean of two blocks)
+      differ when |J_a − J_b| > max(z·σ·√(1/2 + 1/2), ``hold_tolerance``·max(J_a, J_b),
+      5·10⁻³·the largest J measured), with z = Φ⁻¹(1 − ``significance``) (one-sided; 0.01:
+      z = 2.33).
+    * **Flat means less compensation.** Among points J cannot tell apart from the lowest, the one
+      with the least δ is the reference b. With nothing significantly higher below b, δ̂ steps
+      down from b by ``probe_step``, doubled after every flat step (at most ``step_limit``).
+    * **The edge from the steep side.** Points below b are significantly higher (δ̂ < δ*, the
+      limit cycle is back). From the nearest two of them (or the nearest and the remembered
+      steep-side slope) the secant reaches J = 0 at the edge e; δ̂ goes to min(e, b) +
+      ``edge_margin`` (just above the edge). With one point and no slope, bisection.
+    * **V-shaped maps** (CL-MOESP): a significantly higher point above b gives the right-branch
+      secant δ_b − J_b/s_r, as the secant estimator does.
+    * **Tracking.** Converged, δ̂ stays and is re-measured every hold. A re-measurement that
+      differs significantly from the last one at the same δ means the map has moved: every other
+      point is forgotten (the remembered slope is kept). If J rose, δ̂ moves up to the edge the
+      slope predicts; after ``watch_holds`` quiet holds δ̂ probes 2·``edge_margin`` lower, and a
+      flat probe makes the points below it stale (δ* went down): they are forgotten and the
+      descent resumes, in steps of 2·``edge_margin`` (doubled while flat) once converged. Every move is at most ``step_limit``, so a jump never lands more than the
+      step limit below δ*; δ̂ stays within the anti-windup bounds (the seeker clamps it).
+    """
+
+    NOISE_PAIRS = 20
+    #: differences below this fraction of the largest J measured are not resolved (noise-free
+    #: runs: the flat side's 1e-6 J is below a move's transient)
+    RESOLUTION = 5e-3
+
+    def __init__(self, config: "ExtremumSeekerConfig", batch: int, dither: Dither):
+        from scipy.special import ndtri
+
+        self.z = float(ndtri(1.0 - config.significance))
+        super().__init__(config, batch, dither)
+
+    def reset(self) -> None:
+        super().reset()
+        self._forget_all()
+
+    def _forget_all(self) -> None:
+        self.pairs: list[list[float]] = [[] for _ in range(self.batch)]
+        self.slope = np.full(self.batch, np.nan)        # steep-side slope dJ/dδ (> 0), remembered
+        self.down = np.zeros(self.batch)                # consecutive flat steps down
+        self.quiet = np.zeros(self.batch, dtype=int)    # holds in a row without a move
+        self.tracking = np.zeros(self.batch, dtype=bool)  # converged once: descents in small steps
+        self._still = np.zeros(self.batch, dtype=bool)    # this hold's δ is the previous hold's
+        self._blocks_j: list[list[float]] = [[] for _ in range(self.batch)]
+        self.noise = np.full(self.batch, np.nan)        # σ_J (published)
+        self.scale = np.zeros(self.batch)               # largest J measured
+
+    def activate(self) -> None:
+        self._forget_all()
+        super().activate()
+        if self.config.auto_tune:                   # repeated blocks of θ before the start: σ of J at δ̂0
+            recent = self._meter.recent()
+            for row in range(self.batch):
+                m = int(self._measure[row])
+                count = recent.shape[1] // m
+                if count >= 2:
+                    x = recent[row, recent.shape[1] - count * m:].reshape(count, m)
+                    levels = np.sqrt(np.mean(x * x, axis=1))
+                    self.pairs[row] = list(np.diff(levels)[-self.NOISE_PAIRS:])
+
+    # -- statistics -------------------------------------------------------------------------------
+    def _sigma(self, row: int) -> float:
+        """Noise of one block's J: 1.4826·median|ΔJ|/√2 over the recent pairs of repeated blocks."""
+        pairs = self.pairs[row]
+        if len(pairs) < 3:
+            return 0.0
+        return float(1.4826 * np.median(np.abs(pairs)) / np.sqrt(2.0))
+
+    def differs(self, row: int, a: float, b: float) -> bool:
+        """J a and b differ significantly: by more than max(z·σ, ``hold_tolerance``·max(a, b),
+        ``RESOLUTION``·the largest J measured)."""
+        threshold = max(self.z * self._sigma(row), self.config.hold_tolerance * max(a, b),
+                        self.RESOLUTION * self.scale[row])
+        return abs(a - b) > threshold
+
+    # -- the holds ----------------------------------------------------------------------------------
+    def estimate(self, k: int, cost: np.ndarray, delta: np.ndarray, active: bool) -> np.ndarray:
+        if not active:
+            self._pre_delta = delta.copy()
+            return self._zero.copy()
+        if not self._started:
+            self._pre_delta = delta.copy()
+            self._started = True
+        t = self._t + 1
+        measuring = t > self._settle
+        self._sum_sq = self._sum_sq + np.where(measuring, self._theta * self._theta, 0.0)
+        self._sum_delta = self._sum_delta + np.where(measuring, delta, 0.0)
+        self._n = self._n + measuring
+        xi = self._zero.copy()
+        for row in np.nonzero(t >= self._block_end)[0]:
+            level = float(np.sqrt(self._sum_sq[row] / self._n[row]))
+            applied = float(self._sum_delta[row] / self._n[row])
+            self._sum_sq[row] = self._sum_delta[row] = 0.0
+            self._n[row] = 0
+            blocks = self._blocks_j[row]
+            blocks.append(level)
+            if len(blocks) >= 3 or (len(blocks) == 2 and self._still[row]):
+                pairs = self.pairs[row]          # repeated blocks at one δ, the move's transient excluded
+                pairs.append(blocks[-1] - blocks[-2])
+                del pairs[:-self.NOISE_PAIRS]
+            settled = len(blocks) >= 2 and (len(blocks) >= self.config.hold_max
+                                           or not self.differs(row, blocks[-1], blocks[-2]))
+            if not settled:
+                self._block_end[row] += self._measure[row]
+                continue
+            value = 0.5 * (blocks[-1] + blocks[-2])
+            self._blocks_j[row] = []
+            self.noise[row] = self._sigma(row)
+            offset = float(self.offset[row])
+            xi[row] = self._decide(row, applied, value, applied - offset)
+            self._still[row] = xi[row] == 0.0 and offset == float(self.offset[row])
+            self.hold_index[row] += 1
+            t[row] = 0
+            self._new_hold(row)
+        self._t = t
+        return xi
+
+    def _plan(self, row: int, delta_hat: float) -> float:
+        """The first decision, from J(δ̂0) measured before the start (``auto_tune``): the first
+        hold is a probe at the planned δ (δ̂ itself moves once that hold is measured)."""
+        self.scale[row] = max([self.scale[row]] + [j for _, j in self.points[row]])
+        xi = self._next(row, delta_hat)
+        self.offset[row] = -xi
+        return 0.0
+
+    # -- the decision -------------------------------------------------------------------------------
+    def _decide(self, row: int, applied: float, value: float, delta_hat: float) -> float:
+        self.scale[row] = max(self.scale[row], value)
+        points = self.points[row]
+        old = [p for p in points if abs(p[0] - applied) <= 1e-6]
+        if old and self.differs(row, value, old[0][1]):     # the map moved under a re-measurement
+            rose = value > old[0][1]
+            points[:] = [(applied, value)]
+            self.quiet[row] = 0
+            self.offset[row] = 0.0
+            if rose:                                        # δ* went up: to the predicted edge
+                excess = np.sqrt(max(value * value - old[0][1] * old[0][1], 0.0))
+                up = (excess / self.slope[row] + self.config.edge_margin if np.isfinite(self.slope[row])
+                      else self.config.probe_step)
+                return self._move(row, delta_hat, applied + min(up, self.config.step_limit))
+        remember(points, applied, value, self.MEMORY)
+        return self._next(row, delta_hat)
+
+    def _move(self, row: int, delta_hat: float, target: float) -> float:
+        c = self.config
+        target = min(max(target, delta_hat - c.step_limit, c.delta_hat_min), delta_hat + c.step_limit,
+                     c.delta_hat_max)
+        self.offset[row] = 0.0
+        if abs(target - delta_hat) <= 1e-9:
+            self.quiet[row] += 1
+            self.tracking[row] = True
+            return 0.0
+        self.quiet[row] = 0
+        return delta_hat - target
+
+    def _next(self, row: int, delta_hat: float) -> float:
+        """Choose the next hold's δ̂ from the memory of row ``row``; return ξ = δ̂ − δ̂_next."""
+        c = self.config
+        pts = sorted(self.points[row])
+        lowest = min(j for _, j in pts)
+        flat = [p for p in pts if not self.differs(row, p[1], lowest)]
+        db, jb = flat[0]                                     # least compensation J cannot tell from the best
+        left = [p for p in pts if p[0] < db]                 # significantly higher, below b: δ̂ < δ*
+        right = [p for p in pts if p[0] > db and self.differs(row, p[1], jb)]
+        margin = c.edge_margin
+        if left:
+            dl, jl = left[-1]
+            if len(left) >= 2:
+                dl2, jl2 = left[-2]
+                slope = (jl2 - jl) / (dl - dl2)
+                if slope > 0.0:
+                    self.slope[row] = slope
+            b_flat = len(flat) > 1 or bool(right)            # b has a neighbour above: it is past the edge
+            if np.isfinite(self.slope[row]):
+                edge = dl + jl / self.slope[row]
+            elif not b_flat:                                 # b may still be on the steep side
+                slope = (jl - jb) / (db - dl)
+                edge = db + jb / slope if slope > 0.0 else db + c.probe_step
+            else:
+                edge = None
+            self.down[row] = 0
+            if edge is not None and b_flat and db < edge - 0.5 * margin:
+                # a flat point below the edge the points below predict: they are stale (δ* went down)
+                self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
+                self.slope[row] = np.nan if len(left) >= 2 else self.slope[row]
+                return self._next(row, delta_hat)
+            if edge is None:                                 # one point below, none of the slope: bisect
+                target = dl + 0.5 * (db - dl) if db - dl > 2.0 * margin else db
+            else:
+                edge = max(edge, dl)
+                target = (min(edge, db) if b_flat else edge) + margin
+                if b_flat and abs(target - db) < 0.5 * margin:
+                    target = db
+            if abs(target - delta_hat) <= 1e-9 and self.quiet[row] + 1 >= c.watch_holds:
+                # watching: probe below, within the band (re-measuring the edge)
+                target = delta_hat - 2.0 * margin
+            return self._move(row, delta_hat, target)
+        # nothing significantly higher below b
+        below = [p for p in pts if p[0] < delta_hat - 1e-6]
+        if right and len(pts) >= 2:                          # a V: the right-branch secant
+            dr, jr = right[0]
+            slope = (jr - jb) / (dr - db)
+            edge = db - jb / slope
+            target = max(edge, db - c.step_limit) + margin
+            if target >= db - 0.5 * margin:                  # the secant says "here": probe down anyway
+                target = db - 2.0 * margin if not below else db
+            return self._move(row, delta_hat, target)
+        # flat: less compensation; a flat probe makes the points below it stale
+        self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
+        base = 2.0 * c.edge_margin if self.tracking[row] else c.probe_step   # converged once: small steps
+        step = min(base * 2.0 ** self.down[row], c.step_limit)
+        if db - step < c.delta_hat_min and db > c.delta_hat_min + 1e-9:
+            step = db - c.delta_hat_min
+        if db <= c.delta_hat_min + 1e-9:                     # at the lower bound: probe up once
+            self.down[row] = 0
+            return self._move(row, delta_hat, db + c.probe_step if len(pts) == 1 else db)
+        self.down[row] += 1
+        return self._move(row, delta_hat, db - step)
+
+
 def remember(points: list[tuple[float, float]], delta: float, cost: float, memory: int) -> None:
     """Add a measured (δ, J); a newer measurement at (nearly) the same δ replaces the older one,
     so the memory keeps ``memory`` distinct points."""
@@ -531,3 +766,4 @@ register_estimator("hpf", HighPassEstimator)
 register_estimator("newton", NewtonEstimator)
 register_estimator("lsq", LeastSquaresEstimator)
 register_estimator("secant", SecantEstimator)
+register_estimator("edge", EdgeEstimator)

@@ -241,7 +241,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "gradient estimator: mopp = demodulation + mean over the perturbation period (§3.1); hpf = "
                   "high-/low-pass demodulation; newton = Newton ES (gradient and Hessian from the dither); "
                   "lsq = sliding least-squares slope of J against delta; secant = hold-and-measure over "
-                  "whole limit-cycle periods, secant step toward J = 0 (README: Extremum seeking beyond the thesis)",
+                  "whole limit-cycle periods, secant step toward J = 0; edge = the secant's holds with the noise of J "
+                  "measured, significant moves only, least compensation where J is flat, tracking "
+                  "(docs/extremum_seeking.md)",
                   choices=_estimator_names, nodes=_ES),
     ParameterSpec("extremum_seeker.amplitude", "double", 0.0625, "dither amplitude a", 0.0, 100.0, True,
                   nodes=_ES),
@@ -312,7 +314,16 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "secant: the first probe is delta_hat0 + probe_step (toward delta_hat_max)", 0.0, 100.0, True,
                   nodes=_ES),
     ParameterSpec("extremum_seeker.step_limit", "double", 2.0,
-                  "secant: largest move of delta_hat per hold", 0.0, 100.0, True, nodes=_ES),
+                  "secant, edge: largest move of delta_hat per hold", 0.0, 100.0, True, nodes=_ES),
+    ParameterSpec("extremum_seeker.significance", "double", 0.01,
+                  "edge: one-sided level at which a difference of J between holds counts (its noise "
+                  "measured from repeated blocks); smaller = fewer moves on noise", 0.0, 0.5, True, nodes=_ES),
+    ParameterSpec("extremum_seeker.edge_margin", "double", 0.04,
+                  "edge: delta_hat settles this far above the edge where J starts to rise", 0.0, 10.0,
+                  nodes=_ES),
+    ParameterSpec("extremum_seeker.watch_holds", "integer", 3,
+                  "edge: after this many quiet holds at the edge, re-measure 2*edge_margin below it "
+                  "(follows a dead-zone that shrinks)", 1, 10**6, nodes=_ES),
 )
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
