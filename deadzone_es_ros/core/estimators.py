@@ -498,7 +498,9 @@ class EdgeEstimator(SecantEstimator):
       steep-side slope) the secant reaches J = 0 at the edge e; δ̂ goes to min(e, b) +
       ``edge_margin`` (just above the edge). With one point and no slope, bisection.
     * **V-shaped maps** (CL-MOESP): a significantly higher point above b gives the right-branch
-      secant δ_b − J_b/s_r, as the secant estimator does.
+      secant δ_b − J_b/s_r, as the secant estimator does — unless b's hold ended at ``hold_max``
+      with J still falling (a transient: J is only an upper bound), when δ̂ steps down by
+      2·``edge_margin`` instead.
     * **Tracking.** Converged, δ̂ stays and is re-measured every hold. A re-measurement that
       differs significantly from the last one at the same δ means the map has moved: every other
       point is forgotten (the remembered slope is kept). If J rose, δ̂ moves up to the edge the
@@ -530,6 +532,7 @@ class EdgeEstimator(SecantEstimator):
         self.quiet = np.zeros(self.batch, dtype=int)    # holds in a row without a move
         self.tracking = np.zeros(self.batch, dtype=bool)  # converged once: descents in small steps
         self._still = np.zeros(self.batch, dtype=bool)    # this hold's δ is the previous hold's
+        self._falling = np.full(self.batch, np.nan)       # δ of the last hold if its J was still falling
         self._blocks_j: list[list[float]] = [[] for _ in range(self.batch)]
         self.noise = np.full(self.batch, np.nan)        # σ_J (published)
         self.scale = np.zeros(self.batch)               # largest J measured
@@ -587,11 +590,12 @@ class EdgeEstimator(SecantEstimator):
                 pairs = self.pairs[row]          # repeated blocks at one δ, the move's transient excluded
                 pairs.append(blocks[-1] - blocks[-2])
                 del pairs[:-self.NOISE_PAIRS]
-            settled = len(blocks) >= 2 and (len(blocks) >= self.config.hold_max
-                                           or not self.differs(row, blocks[-1], blocks[-2]))
-            if not settled:
+            agree = len(blocks) >= 2 and not self.differs(row, blocks[-1], blocks[-2])
+            if not agree and len(blocks) < self.config.hold_max:
                 self._block_end[row] += self._measure[row]
                 continue
+            # J still falling at hold_max: a transient, J is only an upper bound of the steady value
+            self._falling[row] = applied if not agree and blocks[-1] < blocks[-2] else np.nan
             value = 0.5 * (blocks[-1] + blocks[-2])
             self._blocks_j[row] = []
             self.noise[row] = self._sigma(row)
@@ -668,7 +672,7 @@ class EdgeEstimator(SecantEstimator):
             else:
                 edge = None
             self.down[row] = 0
-            if edge is not None and b_flat and db < edge - 0.5 * margin:
+            if edge is not None and b_flat and db < edge - max(0.5 * margin, 0.25 * (edge - dl)):
                 # a flat point below the edge the points below predict: they are stale (δ* went down)
                 self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
                 self.slope[row] = np.nan if len(left) >= 2 else self.slope[row]
@@ -686,7 +690,8 @@ class EdgeEstimator(SecantEstimator):
             return self._move(row, delta_hat, target)
         # nothing significantly higher below b
         below = [p for p in pts if p[0] < delta_hat - 1e-6]
-        if right and len(pts) >= 2:                          # a V: the right-branch secant
+        falling = abs(db - self._falling[row]) <= 1e-6       # b's J was still falling: an upper bound only
+        if right and len(pts) >= 2 and not falling:          # a V: the right-branch secant
             dr, jr = right[0]
             slope = (jr - jb) / (dr - db)
             edge = db - jb / slope
@@ -696,7 +701,8 @@ class EdgeEstimator(SecantEstimator):
             return self._move(row, delta_hat, target)
         # flat: less compensation; a flat probe makes the points below it stale
         self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
-        base = 2.0 * c.edge_margin if self.tracking[row] else c.probe_step   # converged once: small steps
+        # converged once, or b not settled: small steps
+        base = 2.0 * c.edge_margin if self.tracking[row] or falling else c.probe_step
         step = min(base * 2.0 ** self.down[row], c.step_limit)
         if db - step < c.delta_hat_min and db > c.delta_hat_min + 1e-9:
             step = db - c.delta_hat_min
