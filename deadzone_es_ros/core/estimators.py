@@ -495,7 +495,8 @@ class EdgeEstimator(SecantEstimator):
       down from b by ``probe_step``, doubled after every flat step (at most ``step_limit``).
     * **The edge from the steep side.** Points below b are significantly higher (δ̂ < δ*, the
       limit cycle is back). From the nearest two of them (or the nearest and the remembered
-      steep-side slope) the secant reaches J = 0 at the edge e; δ̂ goes to min(e, b) +
+      steep-side slope; the two at least 2.5·``edge_margin`` apart) the secant reaches J = 0 at
+      the edge e; δ̂ goes to min(e, b) +
       ``edge_margin`` (just above the edge). With one point and no slope, bisection.
     * **V-shaped maps** (CL-MOESP): a significantly higher point above b gives the right-branch
       secant δ_b − J_b/s_r, as the secant estimator does — unless b's hold ended at ``hold_max``
@@ -503,10 +504,15 @@ class EdgeEstimator(SecantEstimator):
       2·``edge_margin`` instead.
     * **Tracking.** Converged, δ̂ stays and is re-measured every hold. A re-measurement that
       differs significantly from the last one at the same δ means the map has moved: every other
-      point is forgotten (the remembered slope is kept). If J rose, δ̂ moves up to the edge the
-      slope predicts; after ``watch_holds`` quiet holds δ̂ probes 2·``edge_margin`` lower, and a
-      flat probe makes the points below it stale (δ* went down): they are forgotten and the
-      descent resumes, in steps of 2·``edge_margin`` (doubled while flat) once converged. Every move is at most ``step_limit``, so a jump never lands more than the
+      point is forgotten (the remembered slope is kept); significant means here also by a factor
+      of 2 or more (the spread of J on the steep side grows with J). If J rose, δ̂ moves up to
+      the edge the slope predicts; after ``watch_holds`` quiet holds δ̂ probes 3·``edge_margin``
+      lower (2·margin below the edge, inside ±0.1 of δ* for margin 0.04), and a flat probe
+      (``edge_margin`` or more below the predicted edge) makes the points below it stale (δ* went
+      down): they are forgotten and the
+      descent resumes, in steps of 2·``edge_margin`` (doubled while flat) once converged. A
+      probe below the edge whose J is still growing at ``hold_max`` (a limit cycle building up
+      from rest, noise-free) is not taken for flat: δ̂ returns to the edge. Every move is at most ``step_limit``, so a jump never lands more than the
       step limit below δ*; δ̂ stays within the anti-windup bounds (the seeker clamps it).
     """
 
@@ -596,11 +602,12 @@ class EdgeEstimator(SecantEstimator):
                 continue
             # J still falling at hold_max: a transient, J is only an upper bound of the steady value
             self._falling[row] = applied if not agree and blocks[-1] < blocks[-2] else np.nan
+            rising = not agree and blocks[-1] > blocks[-2]     # a limit cycle still building up
             value = 0.5 * (blocks[-1] + blocks[-2])
             self._blocks_j[row] = []
             self.noise[row] = self._sigma(row)
             offset = float(self.offset[row])
-            xi[row] = self._decide(row, applied, value, applied - offset)
+            xi[row] = self._decide(row, applied, value, applied - offset, rising)
             self._still[row] = xi[row] == 0.0 and offset == float(self.offset[row])
             self.hold_index[row] += 1
             t[row] = 0
@@ -617,11 +624,17 @@ class EdgeEstimator(SecantEstimator):
         return 0.0
 
     # -- the decision -------------------------------------------------------------------------------
-    def _decide(self, row: int, applied: float, value: float, delta_hat: float) -> float:
+    def _decide(self, row: int, applied: float, value: float, delta_hat: float, rising: bool = False) -> float:
         self.scale[row] = max(self.scale[row], value)
         points = self.points[row]
+        if rising and points and applied < min(p[0] for p in points if not self.differs(
+                row, p[1], min(q[1] for q in points))) - 1e-6:
+            # J still growing below the flat points: a limit cycle building up, not a flat map;
+            # not remembered, back to the edge
+            return self._next(row, delta_hat)
         old = [p for p in points if abs(p[0] - applied) <= 1e-6]
-        if old and self.differs(row, value, old[0][1]):     # the map moved under a re-measurement
+        if old and self.differs(row, value, old[0][1]) and not 0.5 < value / max(old[0][1], 1e-300) < 2.0:
+            # the map moved under a re-measurement (a significant change, by a factor of 2 or more)
             rose = value > old[0][1]
             points[:] = [(applied, value)]
             self.quiet[row] = 0
@@ -658,8 +671,9 @@ class EdgeEstimator(SecantEstimator):
         margin = c.edge_margin
         if left:
             dl, jl = left[-1]
-            if len(left) >= 2:
-                dl2, jl2 = left[-2]
+            apart = [p for p in left if p[0] <= dl - 2.5 * margin]   # a second point far enough below
+            if apart:
+                dl2, jl2 = apart[-1]
                 slope = (jl2 - jl) / (dl - dl2)
                 if slope > 0.0:
                     self.slope[row] = slope
@@ -672,10 +686,9 @@ class EdgeEstimator(SecantEstimator):
             else:
                 edge = None
             self.down[row] = 0
-            if edge is not None and b_flat and db < edge - max(0.5 * margin, 0.25 * (edge - dl)):
+            if edge is not None and b_flat and db < edge - max(margin, 0.25 * (edge - dl)):
                 # a flat point below the edge the points below predict: they are stale (δ* went down)
                 self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
-                self.slope[row] = np.nan if len(left) >= 2 else self.slope[row]
                 return self._next(row, delta_hat)
             if edge is None:                                 # one point below, none of the slope: bisect
                 target = dl + 0.5 * (db - dl) if db - dl > 2.0 * margin else db
@@ -686,7 +699,7 @@ class EdgeEstimator(SecantEstimator):
                     target = db
             if abs(target - delta_hat) <= 1e-9 and self.quiet[row] + 1 >= c.watch_holds:
                 # watching: probe below, within the band (re-measuring the edge)
-                target = delta_hat - 2.0 * margin
+                target = delta_hat - 3.0 * margin
             return self._move(row, delta_hat, target)
         # nothing significantly higher below b
         below = [p for p in pts if p[0] < delta_hat - 1e-6]
