@@ -61,7 +61,8 @@ def test_noise_free_it_settles_just_above_the_edge_from_below_and_above_and_stay
     tail = history[:, -500:]
     assert np.all(np.abs(tail - 2.0) <= 0.1), history[:, -1]
     # just above the edge: most of the time at or above it (below only to re-measure it, in the band)
-    assert np.all(np.mean(tail >= 2.0, axis=1) >= 0.5), np.mean(tail >= 2.0, axis=1)
+    above = np.mean(tail >= 2.0 - 1e-9, axis=1)
+    assert np.all(above >= 0.5), above
 
 
 def test_under_noise_on_the_flat_side_it_goes_down_to_the_edge_and_never_wanders_up():

@@ -495,7 +495,7 @@ class EdgeEstimator(SecantEstimator):
       down from b by ``probe_step``, doubled after every flat step (at most ``step_limit``).
     * **The edge from the steep side.** Points below b are significantly higher (δ̂ < δ*, the
       limit cycle is back). From the nearest two of them (or the nearest and the remembered
-      steep-side slope; the two at least 2.5·``edge_margin`` apart) the secant reaches J = 0 at
+      steep-side slope; the two at least 1.5·``edge_margin`` apart) the secant reaches J = 0 at
       the edge e; δ̂ goes to min(e, b) +
       ``edge_margin`` (just above the edge). With one point and no slope, bisection.
     * **V-shaped maps** (CL-MOESP): a significantly higher point above b gives the right-branch
@@ -506,8 +506,9 @@ class EdgeEstimator(SecantEstimator):
       differs significantly from the last one at the same δ means the map has moved: every other
       point is forgotten (the remembered slope is kept); significant means here also by a factor
       of 2 or more (the spread of J on the steep side grows with J). If J rose, δ̂ moves up to
-      the edge the slope predicts; after ``watch_holds`` quiet holds δ̂ probes 3·``edge_margin``
-      lower (2·margin below the edge, inside ±0.1 of δ* for margin 0.04), and a flat probe
+      the edge the slope predicts; after ``watch_holds`` quiet holds δ̂ probes 1.5·``edge_margin``
+      below the predicted edge (at most 2.5 margins below δ̂: inside ±0.1 of δ* for margin
+      0.04), and a flat probe
       (``edge_margin`` or more below the predicted edge) makes the points below it stale (δ* went
       down): they are forgotten and the
       descent resumes, in steps of 2·``edge_margin`` (doubled while flat) once converged. A
@@ -627,10 +628,11 @@ class EdgeEstimator(SecantEstimator):
     def _decide(self, row: int, applied: float, value: float, delta_hat: float, rising: bool = False) -> float:
         self.scale[row] = max(self.scale[row], value)
         points = self.points[row]
-        if rising and points and applied < min(p[0] for p in points if not self.differs(
+        if rising and value < self.RESOLUTION * self.scale[row] and points and applied < min(
+                p[0] for p in points if not self.differs(
                 row, p[1], min(q[1] for q in points))) - 1e-6:
-            # J still growing below the flat points: a limit cycle building up, not a flat map;
-            # not remembered, back to the edge
+            # J still growing below the flat points, and still unresolved: a limit cycle building
+            # up from rest, not a flat map; not remembered, back to the edge
             return self._next(row, delta_hat)
         old = [p for p in points if abs(p[0] - applied) <= 1e-6]
         if old and self.differs(row, value, old[0][1]) and not 0.5 < value / max(old[0][1], 1e-300) < 2.0:
@@ -671,7 +673,7 @@ class EdgeEstimator(SecantEstimator):
         margin = c.edge_margin
         if left:
             dl, jl = left[-1]
-            apart = [p for p in left if p[0] <= dl - 2.5 * margin]   # a second point far enough below
+            apart = [p for p in left if p[0] <= dl - 1.5 * margin]   # a second point far enough below
             if apart:
                 dl2, jl2 = apart[-1]
                 slope = (jl2 - jl) / (dl - dl2)
@@ -698,8 +700,12 @@ class EdgeEstimator(SecantEstimator):
                 if b_flat and abs(target - db) < 0.5 * margin:
                     target = db
             if abs(target - delta_hat) <= 1e-9 and self.quiet[row] + 1 >= c.watch_holds:
-                # watching: probe below, within the band (re-measuring the edge)
-                target = delta_hat - 3.0 * margin
+                # watching: probe 2 margins below the edge (within the band), re-measuring it
+                if edge is not None:
+                    target = max(edge - 1.5 * margin, delta_hat - 2.5 * margin)
+                else:                                        # the edge lies in (dl, db]: between them
+                    target = max(db - 2.0 * margin, 0.5 * (dl + db))
+                target = min(target, delta_hat - 0.5 * margin)
             return self._move(row, delta_hat, target)
         # nothing significantly higher below b
         below = [p for p in pts if p[0] < delta_hat - 1e-6]
