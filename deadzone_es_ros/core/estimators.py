@@ -510,7 +510,8 @@ class EdgeEstimator(SecantEstimator):
       below the predicted edge (at most 2.5 margins below δ̂: inside ±0.1 of δ* for margin
       0.04), and a flat probe
       (``edge_margin`` or more below the predicted edge) makes the points below it stale (δ* went
-      down): they are forgotten and the
+      down; a newer raised point above the flat ones makes those stale instead: δ* went up):
+      they are forgotten and the
       descent resumes, in steps of 2·``edge_margin`` (doubled while flat) once converged. A
       probe below the edge whose J is still growing at ``hold_max`` (a limit cycle building up
       from rest, noise-free) is not taken for flat: δ̂ returns to the edge. Every move is at most ``step_limit``, so a jump never lands more than the
@@ -689,8 +690,14 @@ class EdgeEstimator(SecantEstimator):
                 edge = None
             self.down[row] = 0
             if edge is not None and b_flat and db < edge - max(margin, 0.25 * (edge - dl)):
-                # a flat point below the edge the points below predict: they are stale (δ* went down)
-                self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
+                # a flat point below the edge the points below predict: one side is stale. The
+                # newest measurement wins: a flat probe → δ* went down, the points below are
+                # forgotten; a raised point → δ* went up, the flat points below its edge are.
+                newest = self.points[row][-1]
+                if newest[0] >= db - 1e-6:
+                    self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
+                else:
+                    self.points[row][:] = [p for p in self.points[row] if p[0] <= dl + 1e-6 or p[0] > edge]
                 return self._next(row, delta_hat)
             if edge is None:                                 # one point below, none of the slope: bisect
                 target = dl + 0.5 * (db - dl) if db - dl > 2.0 * margin else db
