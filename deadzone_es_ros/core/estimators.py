@@ -510,7 +510,8 @@ class EdgeEstimator(SecantEstimator):
       below the predicted edge (at most 2.5 margins below δ̂: inside ±0.1 of δ* for margin
       0.04), and a flat probe
       (``edge_margin`` or more below the predicted edge) makes the points below it stale (δ* went
-      down; a newer raised point above the flat ones makes those stale instead: δ* went up):
+      down; so does, once converged, a flat probe below every earlier flat point; a newer raised
+      point above the flat ones makes those stale instead: δ* went up):
       they are forgotten and the
       descent resumes, in steps of 2·``edge_margin`` (doubled while flat) once converged. A
       probe below the edge whose J is still growing at ``hold_max`` (a limit cycle building up
@@ -541,6 +542,7 @@ class EdgeEstimator(SecantEstimator):
         self.tracking = np.zeros(self.batch, dtype=bool)  # converged once: descents in small steps
         self._still = np.zeros(self.batch, dtype=bool)    # this hold's δ is the previous hold's
         self._falling = np.full(self.batch, np.nan)       # δ of the last hold if its J was still falling
+        self._fresh = np.zeros(self.batch, dtype=bool)     # the last hold measured a new δ
         self._blocks_j: list[list[float]] = [[] for _ in range(self.batch)]
         self.noise = np.full(self.batch, np.nan)        # σ_J (published)
         self.scale = np.zeros(self.batch)               # largest J measured
@@ -647,6 +649,7 @@ class EdgeEstimator(SecantEstimator):
                 up = (excess / self.slope[row] + self.config.edge_margin if np.isfinite(self.slope[row])
                       else self.config.probe_step)
                 return self._move(row, delta_hat, applied + min(up, self.config.step_limit))
+        self._fresh[row] = not old                          # a δ not measured before
         remember(points, applied, value, self.MEMORY)
         return self._next(row, delta_hat)
 
@@ -689,6 +692,14 @@ class EdgeEstimator(SecantEstimator):
             else:
                 edge = None
             self.down[row] = 0
+            newest = self.points[row][-1]
+            older_flat = [p[0] for p in flat[1:] if p is not newest]
+            if (self.tracking[row] and self._fresh[row] and abs(newest[0] - db) <= 1e-6 and older_flat
+                    and db < min(older_flat) - 0.5 * margin):
+                # converged, a probe found J flat below every earlier flat point: δ* went down,
+                # the points below are stale
+                self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
+                return self._next(row, delta_hat)
             if edge is not None and b_flat and db < edge - max(margin, 0.25 * (edge - dl)):
                 # a flat point below the edge the points below predict: one side is stale. The
                 # newest measurement wins: a flat probe → δ* went down, the points below are
@@ -709,7 +720,7 @@ class EdgeEstimator(SecantEstimator):
             if abs(target - delta_hat) <= 1e-9 and self.quiet[row] + 1 >= c.watch_holds:
                 # watching: probe 2 margins below the edge (within the band), re-measuring it
                 if edge is not None:
-                    target = max(edge - 1.5 * margin, delta_hat - 2.5 * margin)
+                    target = max(min(edge, db) - 1.5 * margin, delta_hat - 2.5 * margin)
                 else:                                        # the edge lies in (dl, db]: between them
                     target = max(db - 2.0 * margin, 0.5 * (dl + db))
                 target = min(target, delta_hat - 0.5 * margin)
