@@ -322,7 +322,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "edge: delta_hat settles this far above the edge where J starts to rise", 0.0, 10.0,
                   nodes=_ES),
     ParameterSpec("extremum_seeker.watch_holds", "integer", 3,
-                  "edge: after this many quiet holds at the edge, re-measure 2*edge_margin below it "
+                  "edge: after this many quiet holds at the edge, re-measure 1.5*edge_margin below it "
                   "(follows a dead-zone that shrinks)", 1, 10**6, nodes=_ES),
 )
 
