@@ -137,7 +137,7 @@ def case_ramp():
             worst = float(np.abs(error).max())
             outside = float(np.mean(np.abs(error) > TOL)) * 100
             label = f"{model}{', σ=1e-3' if noise else ''}, {rate:+g}/s for 200 s, δ̂0=4"
-            rows.append(_row("ramp", label, "|δ̂ − δ*| ≤ 0.1 from 20 s after the ramp start",
+            rows.append(_row("ramp", label, "error ≤ 0.1 from 20 s after the ramp start",
                              f"max {worst:.3f}, outside ±0.1 {outside:.1f} %", worst <= TOL))
     return rows
 
@@ -169,7 +169,7 @@ def case_hour():
         _row("hour", "physical, σ=1e-3, δ̂0=4, 1 h", "outside ±0.1 ≤ 1 %",
              f"{stats['outside_percent']:.2f} % (first in ±0.1 after {stats['first_s']:.1f} s)",
              stats["outside_percent"] <= 1.0),
-        _row("hour", "", "never beyond ±0.3", f"max |δ̂ − δ*| {stats['max_abs']:.3f}", stats["max_abs"] <= 0.3),
+        _row("hour", "", "never beyond ±0.3", f"max error {stats['max_abs']:.3f}", stats["max_abs"] <= 0.3),
         _row("hour", "", "no trend: half means within 0.02",
              f"{a:+.4f} / {b:+.4f} (slope {stats['slope_per_hour']:+.4f} per h)", abs(a - b) <= 0.02),
     ]
