@@ -30,6 +30,7 @@ PRESETS: dict[str, tuple[tuple[str, ...], dict]] = {
     "newton": ((), {**_DITHER, "extremum_seeker.gain": 0.01}),
     "lsq": ((), {**_DITHER, "extremum_seeker.gain": 0.03}),
     "secant": (("fast.yaml",), {}),
+    "edge": (("robust.yaml",), {}),
 }
 
 
@@ -77,6 +78,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--starts", default="0,1,3,4", help="comma-separated delta_hat(0) values")
     parser.add_argument("--es-time", type=float, default=100.0, metavar="S", help="seconds of ES per run")
     parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    parser.add_argument("--cases", default="table",
+                        help="comma-separated: table (the estimators above), noise-free, noise, step, ramp, "
+                             "hour (issue 20's goals for config/robust.yaml, goal beside result), or all")
 
 
 def _cell(value: float) -> str:
@@ -100,18 +104,37 @@ def check_arguments(args):
 
 
 def main(args) -> int:
+    from .es_cases import ALL, parse_cases, run_cases as run_goal_cases
+
+    cases = parse_cases(",".join(ALL) if args.cases.strip() == "all" else args.cases)   # one line, exit 2
+    goals = [name for name in cases if name != "table"]
     estimators, models, starts = check_arguments(args)
+    rows, total = ([], 0.0) if "table" not in cases else _table(estimators, models, starts, args.es_time)
+    goal_rows = []
+    if goals:
+        goal_rows, goal_wall = run_goal_cases(goals)
+        total += goal_wall
+        print(f"cases wall time {goal_wall:.1f} s")
+    if args.json:
+        from ..cli.verbs._common import write_json
+
+        write_json(args.json, json.loads(json.dumps({"rows": rows, "cases": goal_rows, "wall_s": total},
+                                                    default=lambda v: None if not np.isfinite(v) else v)))
+    return 0
+
+
+def _table(estimators, models, starts, es_time):
     rows = []
     begin = time.perf_counter()
     header = "| estimator | model | " + " | ".join(f"δ̂0={s:g}" for s in starts) + " | wall [s] |"
-    print(f"time [s] after ES start until delta_hat stays within ±0.1 of delta = 2 ({args.es_time:g} s of ES; "
+    print(f"time [s] after ES start until delta_hat stays within ±0.1 of delta = 2 ({es_time:g} s of ES; "
           "— = not within at the end)")
     print(header)
     print("|" + "---|" * (len(starts) + 3))
     for estimator in estimators:
         for model in models:
             t0 = time.perf_counter()
-            result, times, final_cost = run_cases(model, estimator, starts, args.es_time)
+            result, times, final_cost = run_cases(model, estimator, starts, es_time)
             wall = time.perf_counter() - t0
             rows.append({"estimator": estimator, "model": model, "starts": starts, "convergence_s": times.tolist(),
                          "final_delta_hat": result["delta_hat"][:, -1].tolist(),
@@ -120,9 +143,4 @@ def main(args) -> int:
                   flush=True)
     total = time.perf_counter() - begin
     print(f"total wall time {total:.1f} s")
-    if args.json:
-        from ..cli.verbs._common import write_json
-
-        write_json(args.json, json.loads(json.dumps({"rows": rows, "wall_s": total},
-                                                    default=lambda v: None if not np.isfinite(v) else v)))
-    return 0
+    return rows, total

@@ -95,7 +95,7 @@ class SimulatedDriver:
             self._ready = None
             u_arr[0] = u
             limit = plant.actuator_limit
-            applied = float(dead_zone(np.minimum(np.maximum(u_arr, -limit), limit), plant.true_dead_zone)[0])
+            applied = float(dead_zone(np.minimum(np.maximum(u_arr, -limit), limit), plant.dead_zone_now)[0])
             self._pending = True
             return DriverSample(y, theta, applied)
         self._advance()

@@ -108,6 +108,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("measurement_noise_std", "double", 0.0, "std of the sensor noise; 0 = deterministic",
                   0.0, 100.0, nodes=_PLANT),
     ParameterSpec("seed", "integer", 0, "seed of the plant's noise", 0, 2**31 - 1, nodes=_PLANT),
+    ParameterSpec("plant.dead_zone_schedule", "string", "",
+                  "drift of the true dead-zone: offset added to true_dead_zone, items separated by ';': "
+                  "'step T D' (jump by D at T s), 'ramp T0 T1 R' (R per s from T0 to T1 s), "
+                  "'random T0 T1 N D SEED' (N seeded steps of +-D in [T0, T1)); '' = none (the thesis)",
+                  nodes=_PLANT),
     ParameterSpec("command_timeout", "double", 0.1,
                   "real time: no valid u for this long [s] and the plant applies u = 0 (motor off) until u "
                   "returns (a watchdog, as ros2_control's command timeouts)", 0.0, 60.0, True, nodes=_PLANT),
@@ -286,7 +291,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "gradient estimator: mopp = demodulation + mean over the perturbation period (§3.1); hpf = "
                   "high-/low-pass demodulation; newton = Newton ES (gradient and Hessian from the dither); "
                   "lsq = sliding least-squares slope of J against delta; secant = hold-and-measure over "
-                  "whole limit-cycle periods, secant step toward J = 0 (README: Extremum seeking beyond the thesis)",
+                  "whole limit-cycle periods, secant step toward J = 0; edge = the secant's holds with the noise of J "
+                  "measured, significant moves only, least compensation where J is flat, tracking "
+                  "(docs/extremum_seeking.md)",
                   choices=_estimator_names, nodes=_ES),
     ParameterSpec("extremum_seeker.amplitude", "double", 0.0625, "dither amplitude a", 0.0, 100.0, True,
                   nodes=_ES),
@@ -357,7 +364,16 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "secant: the first probe is delta_hat0 + probe_step (toward delta_hat_max)", 0.0, 100.0, True,
                   nodes=_ES),
     ParameterSpec("extremum_seeker.step_limit", "double", 2.0,
-                  "secant: largest move of delta_hat per hold", 0.0, 100.0, True, nodes=_ES),
+                  "secant, edge: largest move of delta_hat per hold", 0.0, 100.0, True, nodes=_ES),
+    ParameterSpec("extremum_seeker.significance", "double", 0.01,
+                  "edge: one-sided level at which a difference of J between holds counts (its noise "
+                  "measured from repeated blocks); smaller = fewer moves on noise", 0.0, 0.5, True, nodes=_ES),
+    ParameterSpec("extremum_seeker.edge_margin", "double", 0.04,
+                  "edge: delta_hat settles this far above the edge where J starts to rise", 0.0, 10.0,
+                  nodes=_ES),
+    ParameterSpec("extremum_seeker.watch_holds", "integer", 3,
+                  "edge: after this many quiet holds at the edge, re-measure 1.5*edge_margin below it "
+                  "(follows a dead-zone that shrinks)", 1, 10**6, nodes=_ES),
 )
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}

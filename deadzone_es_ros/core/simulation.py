@@ -13,7 +13,8 @@ The nonlinear twin (``plant.model: nonlinear``, :mod:`.twin`) has its own fused 
 
 The compiled path covers the thesis loop: the ``mopp`` estimator (both ``mopp_fill``
 policies), both estimator forms and Kalman inputs, any actuator limit, any excitation r¹
-(precomputed from ``Excitation.value(k)``), without noise. Everything else (the other
+(precomputed from ``Excitation.value(k)``), any dead-zone schedule (Δδ(k) precomputed from
+the plant's schedule), without noise. Everything else (the other
 estimators, process or measurement noise, numba not installed) runs on the object path.
 
 Order of one step k::
@@ -189,6 +190,9 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
     excitation = controller.excitation
     r1 = (np.array([excitation.value(controller._k + k) for k in range(steps)], dtype=float)
           if excitation is not None else np.zeros(1))
+    schedule = None if twin else plant.dead_zone_schedule      # the twin refuses one (check_twin)
+    dz_offset = (schedule.offsets(plant.k + np.arange(steps), plant.sample_time) if schedule is not None
+                 else np.zeros(1))
     cost, window = seeker._cost, mopp._window
     seeker_f = np.ascontiguousarray(np.stack([
         _rows(cost.total, batch), _rows(window.total, batch), _rows(seeker.delta_hat, batch),
@@ -205,7 +209,7 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
     else:
         plant_args = (_matrix(model.A), _matrix(model.B), _matrix(model.C), _matrix(model.D),
                       bool(model.has_feedthrough), int(model.theta_state), _rows(plant.true_dead_zone, batch),
-                      float(plant.actuator_limit), _matrix(plant.x))
+                      _matrix(dz_offset), schedule is not None, float(plant.actuator_limit), _matrix(plant.x))
         fused = kernels.run_rows
     series = [out[name] for name in kernels.SERIES]
     done, stop = fused(

@@ -316,6 +316,9 @@ def check_twin(params: Mapping[str, Any]) -> dict[str, Any]:
                 raise ConfigError(f"parameter '{name}': a non-ideality of the nonlinear twin; it needs "
                                   f"plant.model: nonlinear (the plant is {model!r})")
         return {}
+    if params.get("plant.dead_zone_schedule", ""):
+        raise ConfigError("parameter 'plant.dead_zone_schedule': not applied by the nonlinear plant yet (its "
+                          "widths are plant.dead_zone_positive / plant.dead_zone_negative); use a linear plant.model")
     for name in ("process_noise_std", "measurement_noise_std"):
         if params.get(name, 0.0):
             raise ConfigError(f"parameter '{name}': not modelled by the nonlinear plant; use its sensor and "
