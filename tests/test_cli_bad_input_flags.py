@@ -142,6 +142,38 @@ CASES = [
     (("identify", FIXTURE, "--out", "{tmp}"), ("--out", "is a directory")),
     ((*ID, "--plot", "{tmp}/i.xyz"), ("--plot", "format 'xyz'")),
     ((*ID, "--json", "{tmp}"), ("--json", "is a directory")),
+    # --set, run --plant, params' flags (the experiment flags resolve as simulate's)
+    (("simulate", "--set", "nonsense"), ("--set", "NAME:=VALUE")),
+    (("simulate", "--set", "bogus.name:=1"), ("bogus.name", "unknown")),
+    (("run", "--set", "simulation.t_end:=abc"), ("simulation.t_end",)),
+    (("run", "--plant", "moon"), ("--plant", "invalid choice")),
+    (("params", "--set", "x"), ("--set", "NAME:=VALUE")),
+    (("params", "--model", "bogus"), ("--model", "invalid choice")),
+    (("params", "--t-end", "nan"), ("simulation.t_end",)),
+    (("params", "--es-start", "inf"), ("extremum_seeker.start_time",)),
+    (("params", "--delta-hat0", "1e9"), ("extremum_seeker.delta_hat_initial",)),
+    (("params", "--K", "-1"), ("extremum_seeker.gain",)),
+    # bench es --cases, bench recorder-stop
+    (("bench", "es", "--cases", "bogus"), ("--cases", "bogus")),
+    (("bench", "recorder-stop", "--config", "{tmp}/none.yaml"), ("cannot read configuration",)),
+    (("bench", "recorder-stop", "--repeats", "0"), ("--repeats",)),
+    (("bench", "recorder-stop", "--record-s", "-1"), ("--record-s",)),
+    (("bench", "recorder-stop", "--signal", "SIGFOO"), ("--signal", "invalid choice")),
+    (("bench", "recorder-stop", "--json", "{tmp}"), ("--json", "is a directory")),
+    # monitor foxglove
+    (("monitor", "foxglove", "--host", "999.1.1.1", "--duration", "1"), ("999.1.1.1",)),
+    (("monitor", "foxglove", "--port", "70000"), ("--port",)),
+    (("monitor", "foxglove", "--duration", "-1"), ("--duration",)),
+    (("monitor", "foxglove", "--namespace", "bad ns"), ("--namespace",)),
+    # check-driver
+    (("check-driver", "--config", "{tmp}/none.yaml"), ("cannot read configuration",)),
+    (("check-driver", "--namespace", "bad ns"), ("--namespace",)),
+    (("check-driver", "--measure", "-1"), ("--measure",)),
+    (("check-driver", "--step", "nan"), ("--step",)),
+    (("check-driver", "--silence", "0"), ("--silence",)),
+    (("check-driver", "--off-tolerance", "-1"), ("--off-tolerance",)),
+    (("check-driver", "--wait", "-5"), ("--wait",)),
+    (("check-driver", "--json", "{tmp}"), ("--json", "is a directory")),
 ]
 
 #: options that take no value (nothing to get wrong) and the parser's own
