@@ -3,7 +3,6 @@
 import json
 import os
 import shutil
-import subprocess
 import sys
 
 import numpy as np
@@ -20,9 +19,9 @@ from deadzone_es_ros.io.bag import (GRAPH_TOPICS, RECORDING_METADATA_NAME, ROSBA
 from deadzone_es_ros.io.parameter_files import load_config, load_parameter_files
 from deadzone_es_ros.io.recorded_run import load_recorded_run
 
+from .cli import cli
 from .paths import PHYSICAL, ROOT
 
-DEADZONE_ES = [sys.executable, "-m", "deadzone_es_ros.cli"]
 GRAPH_TYPES = sorted({topic.type for topic in TOPICS})
 
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
@@ -268,9 +267,7 @@ def simulated_bag(path, t_end=30.0, es_start=10.0, cut_fraction=None):
 def test_summary_from_a_bag_equals_the_summary_of_the_series_it_holds(tmp_path):
     config, result = simulated_bag(tmp_path / "sim")
     expected = run_summary(result.signals, config, result.wall_time_s, result.stopped_reason)
-    proc = subprocess.run([*DEADZONE_ES, "summarize", str(tmp_path / "sim"),
-                           "--json", str(tmp_path / "s.json")], capture_output=True, text=True, cwd=ROOT,
-                          timeout=120)
+    proc = cli("summarize", str(tmp_path / "sim"), "--json", str(tmp_path / "s.json"), cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     got = json.loads((tmp_path / "s.json").read_text())
     assert set(got) == set(expected)
@@ -286,14 +283,12 @@ def test_summary_from_a_bag_equals_the_summary_of_the_series_it_holds(tmp_path):
 def test_plot_of_a_truncated_bag_exits_nonzero_with_one_clear_line(tmp_path):
     simulated_bag(tmp_path / "cut", t_end=20.0, cut_fraction=0.5)
     png = tmp_path / "cut.png"
-    proc = subprocess.run([*DEADZONE_ES, "plot", str(tmp_path / "cut"),
-                           "--out", str(png)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    proc = cli("plot", str(tmp_path / "cut"), "--out", str(png), cwd=ROOT)
     assert proc.returncode != 0
     assert "Traceback" not in proc.stderr
     assert "truncated after" in proc.stderr and "readable" in proc.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"       # the readable prefix is still drawn
 
-    proc = subprocess.run([*DEADZONE_ES, "plot", str(tmp_path / "missing")],
-                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    proc = cli("plot", str(tmp_path / "missing"), cwd=ROOT)
     assert proc.returncode == 2 and "does not exist" in proc.stderr and "Traceback" not in proc.stderr
 
