@@ -6,14 +6,15 @@ import sys
 
 import pytest
 
+from tests.cli import cli
 from tests.paths import ROOT
 
 FIXTURE = f"{ROOT}/tests/fixtures/bag_v0_1_0"
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", *args], capture_output=True, text=True,
-                          timeout=300, cwd=cwd)
+    """The verb in this process (tests/cli.py): a traceback would fail the test as it escapes."""
+    return cli(*args, cwd=cwd)
 
 
 def _one_line_exit_2(proc, *words, code=2):

@@ -15,6 +15,7 @@ from deadzone_es_ros.core.simulation import simulate
 from deadzone_es_ros.io.bag import GRAPH_TOPICS, BagWriter, run_metadata_for
 from deadzone_es_ros.io.parameter_files import load_config
 
+from tests.cli import cli
 from .paths import PHYSICAL, ROOT
 from .test_bag import float64, joint_state, write_synthetic_bag
 
@@ -24,11 +25,16 @@ TS_NS = 10_000_000
 
 
 def _cli(*args, cwd=None, fsize=None):
+    """The verb in this process (tests/cli.py); with ``fsize`` (a file-size limit standing in for
+    a full disk) in a process of its own, whose limit cannot reach the test runner."""
+    if not fsize:
+        return cli(*map(str, args), cwd=cwd or ROOT)
+
     def limit():                                     # a full disk: writes past fsize bytes fail (EFBIG)
         resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
 
     return subprocess.run([sys.executable, "-m", "deadzone_es_ros.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=300, cwd=cwd or ROOT, preexec_fn=limit if fsize else None)
+                          text=True, timeout=300, cwd=cwd or ROOT, preexec_fn=limit)
 
 
 def _one_line(proc, code, *words):
