@@ -52,3 +52,33 @@ def test_without_the_fallback_the_motor_off_watchdog_lets_the_robot_fall():
 def test_the_fallback_estimate_is_the_controllers_while_both_follow_the_applied_input():
     _, fallback, controller = _run(3000, "fallback", steps_after=0)
     np.testing.assert_allclose(fallback.x_hat, controller.x_hat[0], rtol=0, atol=1e-12)
+
+
+def test_a_step_the_driver_failed_is_predicted_from_the_input_sent_without_an_innovation():
+    config = load_config([PHYSICAL])
+    design = build_design(config)
+    fallback = FallbackStabiliser(build_design(config))
+    fallback.observe([0.01, -0.02], 0.5)                  # some estimate away from 0
+    before = fallback.x_hat
+    fallback.predict(1.25)
+    np.testing.assert_allclose(fallback.x_hat, design.A @ before + design.B * 1.25, rtol=0, atol=1e-15)
+
+
+def test_the_fallback_still_holds_the_robot_when_the_driver_fails_steps_around_the_hand_over():
+    """Steps whose y never came (a DriverError) are predicted, not skipped: the estimate stays on the robot."""
+    config = load_config([PHYSICAL])
+    plant, controller = build_plant(config), build_controller(config)
+    fallback = FallbackStabiliser(build_design(config))
+    delta, peak, kill = np.zeros(1), 0.0, 2471
+    for k in range(kill + 3000):
+        u = controller.command(delta) if k < kill else np.array([fallback.command()])
+        u_applied, y, theta = plant.step(u)
+        if k < kill:
+            controller.update(y, u, u_applied)
+        if kill - 5 <= k < kill + 20 and k % 3 == 0:       # the link lost y(k): the input sent is known
+            fallback.predict(float(u[0]))
+        else:
+            fallback.observe(y[0], float(u_applied[0]))
+        if k >= kill:
+            peak = max(peak, abs(float(theta[0])))
+    assert peak < 0.15

@@ -173,7 +173,7 @@ def test_the_run_completes_after_t_end_and_the_driver_is_no_longer_stepped():
 def test_the_watchdog_turns_the_motor_off_without_u_and_back_on_when_u_returns():
     clock = FakeClock()
     driver = FakeDriver()
-    loop, pacing, outputs, schedule = realtime(driver, clock)
+    loop, pacing, outputs, schedule = realtime(driver, clock, config(**{"plant.on_command_loss": "motor_off"}))
     # u = 2 at tick 0 and 1, then silence until tick 12, then u = 3
     run_ticks(pacing, schedule, 15, lambda k: (2.0 if k < 2 else 3.0, clock()) if k < 2 or k >= 12 else None)
     # command_timeout 50 ms: ticks 2-6 still apply the last u, 7-11 (> 50 ms after 10 ms) apply 0
@@ -259,7 +259,7 @@ def test_real_time_stamps_are_the_deadlines_in_ros_time_and_the_latency_counts_f
 def test_a_refused_publisher_turns_the_motor_off():
     clock = FakeClock()
     driver = FakeDriver()
-    loop, pacing, _, schedule = realtime(driver, clock)
+    loop, pacing, _, schedule = realtime(driver, clock, config(**{"plant.on_command_loss": "motor_off"}))
     run_ticks(pacing, schedule, 1, lambda k: (2.0, clock()))
     pacing.refused()
     run_ticks(pacing, schedule, 1)

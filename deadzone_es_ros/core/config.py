@@ -128,6 +128,9 @@ def build_config(params: Mapping[str, Any]) -> ExperimentConfig:
     if steps_for(v["simulation.t_end"], v["sample_time"]) < 1:
         raise ConfigError(f"parameter 'simulation.t_end': {v['simulation.t_end']:g} s is shorter than one "
                           f"sample (Ts = {v['sample_time']:g} s)")
+    if v["plant.late_recover_fraction"] >= v["plant.late_warn_fraction"]:
+        raise ConfigError(f"parameter 'plant.late_recover_fraction': {v['plant.late_recover_fraction']:g} must be "
+                          f"below plant.late_warn_fraction {v['plant.late_warn_fraction']:g}")
     return ExperimentConfig(parameters=v, sample_time=v["sample_time"], mode=v["mode"], plant=plant,
                             controller=controller, seeker=_seeker_config(v), t_end=v["simulation.t_end"])
 

@@ -28,6 +28,8 @@ class FallbackStabiliser:
         # kalman_input "applied": update() is fed what the plant sent (the loop passes the
         # actuator's applied input where the driver knows it, else the command it sent)
         self._lqg = LqgController(design, "predictive", "applied", batch=1)
+        self._At = design.A.T.copy()
+        self._B = design.B.copy()
         self._zero = np.zeros(1)
         self._y = np.zeros((1, design.C.shape[0]))
         self._u = np.zeros(1)
@@ -43,6 +45,11 @@ class FallbackStabiliser:
         self._y[0, :] = y
         self._u[0] = u_sent
         self._lqg.update(self._y, self._u, self._u)
+
+    def predict(self, u_sent: float) -> None:
+        """No y(k) this step (the driver's link failed): x̂(k+1|k) = A x̂(k|k−1) + B u(k), the
+        prediction alone (no innovation), with the input u(k) the loop sent."""
+        self._lqg.x_hat = self._lqg.x_hat @ self._At + u_sent * self._B
 
     def reset(self) -> None:
         self._lqg.reset()

@@ -111,6 +111,24 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("command_timeout", "double", 0.1,
                   "real time: no valid u for this long [s] and the plant applies u = 0 (motor off) until u "
                   "returns (a watchdog, as ros2_control's command timeouts)", 0.0, 60.0, True, nodes=_PLANT),
+    ParameterSpec("plant.on_command_loss", "string", "fallback",
+                  "real time: what the plant applies once its watchdog finds no valid u for command_timeout, "
+                  "after the controller has been in charge: fallback = its own LQG without compensation "
+                  "(designed on controller.design_model, its filter following every tick) holds the robot "
+                  "until u returns (a controller restart does not tip it); motor_off = u = 0 (the robot "
+                  "falls); before the first u the motor is off either way", choices=("fallback", "motor_off"),
+                  nodes=_PLANT),
+    ParameterSpec("plant.late_window", "double", 1.0,
+                  "real time: the sliding window [s] over which the plant's late-control rate (ticks without "
+                  "a fresh answer to the last measurement) is watched; its warning and recovery are logged "
+                  "once each", 0.0, 3600.0, True, nodes=_PLANT),
+    ParameterSpec("plant.late_warn_fraction", "double", 0.1,
+                  "real time: late controls over plant.late_window at or above this fraction log a warning "
+                  "(the loop is falling behind)", 0.0, 1.0, True, nodes=_PLANT),
+    ParameterSpec("plant.late_recover_fraction", "double", 0.02,
+                  "real time: after a warning, the late-control fraction over plant.late_window back at or "
+                  "below this logs the recovery (must be below plant.late_warn_fraction)", 0.0, 1.0,
+                  nodes=_PLANT),
     ParameterSpec("actuator_limit", "double", 20.0,
                   "|u| [A] the actuator can apply (motor current limit): u beyond it is saturated; above the "
                   "thesis runs' peak of 6.8 A", 0.0, 1e6, True, nodes=_PLANT),
@@ -181,14 +199,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     # -- the controller: discrete LQG, §4.3 and Appendix D --------------------------------------
     ParameterSpec("controller.design_model", "string", "",
                   "model the LQG is designed on; empty = the plant's model (plant.model)",
-                  choices=_design_model_names, nodes=_CTRL),
+                  choices=_design_model_names, nodes=_PLANT_CTRL),
     ParameterSpec("controller.state_weight", "double", 1.0, "LQR state weight q (Q = q I)", 0.0, _INF, True,
-                  nodes=_CTRL),
-    ParameterSpec("controller.input_weight", "double", 1.0, "LQR input weight R", 0.0, _INF, True, nodes=_CTRL),
+                  nodes=_PLANT_CTRL),
+    ParameterSpec("controller.input_weight", "double", 1.0, "LQR input weight R", 0.0, _INF, True, nodes=_PLANT_CTRL),
     ParameterSpec("controller.process_noise_cov", "double", 1.0, "Kalman process noise covariance W",
-                  0.0, _INF, True, nodes=_CTRL),
+                  0.0, _INF, True, nodes=_PLANT_CTRL),
     ParameterSpec("controller.measurement_noise_cov", "double", 1.0e-4,
-                  "Kalman measurement noise covariance V = v I (0.01^2)", 0.0, _INF, True, nodes=_CTRL),
+                  "Kalman measurement noise covariance V = v I (0.01^2)", 0.0, _INF, True, nodes=_PLANT_CTRL),
     ParameterSpec("controller.estimator_form", "string", "predictive",
                   "Kalman estimator form: predictive x(k|k-1), or current x(k|k) (offline, D = 0 only)",
                   choices=("predictive", "current"), nodes=_CTRL),

@@ -7,7 +7,14 @@ its topics. Tests drive it with a fake driver, fake outputs and an injected cloc
 **The safety layer** (:class:`PlantLoop`), the same for the simulated WHEEL and for a robot:
 
 * watchdog — no valid u for ``command_timeout`` (real time): the command becomes
-  :meth:`PlantLoop.motor_off_command` (u = 0, motor off) until u returns, said once each way;
+  :meth:`PlantLoop.motor_off_command` until u returns, said once each way: once the controller
+  has been in charge, the fallback stabiliser's u (``plant.on_command_loss: fallback``, the
+  default: :class:`~.fallback.FallbackStabiliser`, the LQG of §4.3 without compensation, whose
+  filter follows every real-time tick, predict-only on a tick the driver failed), else u = 0
+  (motor off; before the first u, and with ``plant.on_command_loss: motor_off``);
+* late-control rate — real time: the fraction of ticks without a fresh u over the last
+  ``plant.late_window`` s (:class:`~.late_rate.LateControlRate`): a warning when it reaches
+  ``plant.late_warn_fraction``, a line when it is back at ``plant.late_recover_fraction``;
 * saturation — the command is clipped to ±``actuator_limit`` before the driver sees it;
 * tilt stop — |θ(k)| beyond ``tilt_limit`` (or θ not finite): the sample is delivered, the
   outputs are flushed and :class:`TiltStop` (exit status 3) ends the run;
@@ -38,6 +45,8 @@ from typing import Callable, Protocol
 
 from .config import ExperimentConfig
 from .driver import DriverError, DriverSample, PlantDriver
+from .fallback import FallbackStabiliser
+from .late_rate import LateControlRate
 from .summary import Histogram
 
 TILT_EXIT_STATUS = 3
@@ -96,6 +105,14 @@ class PlantLoop:
         self.tilt_limit = config.plant.tilt_limit
         self.actuator_limit = config.plant.actuator_limit
         self.command_timeout = params["command_timeout"]
+        self.config = config
+        self.on_command_loss = params["plant.on_command_loss"]
+        self.fallback: FallbackStabiliser | None = None       # real time only (arm_realtime)
+        self.late_rate: LateControlRate | None = None         # real time only (arm_realtime)
+        self.u_ever = False        # a valid u has come once: the controller has been in charge
+        self.fallback_takeovers = 0
+        self.fallback_ticks = 0
+        self.late_warnings = 0
         self.k = 0                 # samples published
         self.running = False
         # the command and what on_u shares with the real-time loop thread (under lock)
@@ -117,6 +134,19 @@ class PlantLoop:
         self.lateness_us = Histogram(width=1.0, bins=100_000)      # tick vs its deadline t0 + k Ts, 1 µs bins
         self.send_jitter_us = Histogram(width=1.0, bins=100_000)   # |Δt − Ts| of the /measurement publications
         self._driver_failing = False
+        self._fallback_since = 0   # fallback_ticks when the fallback last took over
+
+    def arm_realtime(self) -> None:
+        """Real time (the pacing calls it once): the fallback stabiliser (``plant.on_command_loss:
+        fallback``) and the late-control rate. Lockstep has neither: no watchdog, no wall time,
+        its steps bit for bit the offline simulator's."""
+        params = self.config.parameters
+        if self.on_command_loss == "fallback" and self.fallback is None:
+            from .loop import build_design         # the controller's design (§4.3), on controller.design_model
+            self.fallback = FallbackStabiliser(build_design(self.config))
+        window = max(1, int(round(params["plant.late_window"] / self.sample_time)))
+        self.late_rate = LateControlRate(window, params["plant.late_warn_fraction"],
+                                         params["plant.late_recover_fraction"])
 
     # -- the safety layer ------------------------------------------------------------------
     def saturate(self, u: float) -> float:
@@ -124,8 +154,17 @@ class PlantLoop:
         limit = self.actuator_limit
         return min(max(u, -limit), limit)
 
+    def fallback_in_charge(self) -> bool:
+        """The watchdog's command is the fallback stabiliser's: armed, and the controller has
+        been in charge once (before the first u the motor stays off)."""
+        return self.fallback is not None and self.u_ever
+
     def motor_off_command(self, now_s: float) -> float:
-        """Hook: the command while no valid u has come for ``command_timeout``: 0 (motor off)."""
+        """Hook: the command while no valid u has come for ``command_timeout``: the fallback
+        stabiliser's u_fb(k) = −K x̂(k|k−1) (eq 4.13, δ = 0) where it is in charge, else 0 (motor off)."""
+        if self.fallback_in_charge():
+            self.fallback_ticks += 1
+            return self.fallback.command()
         return 0.0
 
     def late_control(self, now_ns: int) -> None:
@@ -140,20 +179,52 @@ class PlantLoop:
         with self.lock:
             fresh, last_u_s, u_last = self.u_fresh, self.last_u_s, self.u_last
             self.u_fresh = False
-        if self.k > 0 and not fresh:
-            self.late_control(round(now * 1e9))
+        if self.k > 0:
+            if not fresh:
+                self.late_control(round(now * 1e9))
+            if self.late_rate is not None:
+                self._watch_late_rate(not fresh)
         # the controller's silence counts from its last u, or from when the plant (re)started asking
         timed_out = last_u_s is None or now - max(last_u_s, self.asking_since_s) > self.command_timeout
         if timed_out and not self.motor_off:
             self.motor_off = True
-            if last_u_s is not None:
+            silent = "no valid u" if last_u_s is None else f"no valid u for {now - last_u_s:.3f} s"
+            if self.fallback_in_charge():
+                self.watchdog_trips += last_u_s is not None
+                self.fallback_takeovers += 1
+                self._fallback_since = self.fallback_ticks
+                self.log("warning", f"controller silent ({silent}, command_timeout {self.command_timeout:g} s): "
+                                    "fallback stabiliser in charge (LQG without compensation) until u returns")
+            elif last_u_s is not None:
                 self.watchdog_trips += 1
-                self.log("error", f"no valid u for {now - last_u_s:.3f} s (> command_timeout "
+                self.log("error", f"{silent} (> command_timeout "
                                   f"{self.command_timeout:g} s): motor off (u = 0) until u returns")
         elif not timed_out and self.motor_off:
             self.motor_off = False
-            self.log("info", "u is back: applying it")
+            if self.fallback_in_charge() and self.fallback_takeovers:
+                held = self.fallback_ticks - self._fallback_since
+                self.log("info", f"u is back: applying it (the fallback stabiliser held the robot for {held} "
+                                 f"ticks, {held * self.sample_time:.2f} s)")
+            else:
+                self.log("info", "u is back: applying it")
         return self.motor_off_command(now) if timed_out else u_last
+
+    def _watch_late_rate(self, late: bool) -> None:
+        """One real-time tick for the late-control rate: said when the loop falls behind and
+        when it recovers (:class:`~.late_rate.LateControlRate`), never per tick."""
+        rate = self.late_rate
+        event = rate.tick(late)
+        if event is None:
+            return
+        seconds = rate.window * self.sample_time
+        if event == "behind":
+            self.late_warnings += 1
+            self.log("warning", f"falling behind: {rate.late_in_window} of the last {rate.window} ticks "
+                                f"({seconds:g} s) had no fresh u (late controls: the last u applied again); "
+                                f"{self.late_controls} in all")
+        else:
+            self.log("info", f"caught up: {rate.late_in_window} late controls in the last {rate.window} ticks "
+                             f"({seconds:g} s); {self.late_controls} in all")
 
     def stalled(self, tick) -> None:
         """Hook: the tick skipped ``tick.missed`` periods (this process was away): counted, never replayed."""
@@ -193,13 +264,20 @@ class PlantLoop:
         return True
 
     def apply(self, u: float) -> DriverSample | None:
-        """The driver's step with the saturated u; None if its link failed (counted)."""
+        """The driver's step with the saturated u; None if its link failed (counted). The
+        fallback stabiliser (real time) follows the step: y(k) and the input applied, or the
+        prediction alone from the input sent when the link failed."""
+        sent = self.saturate(u)
         try:
-            sample = self.driver.step(self.saturate(u))
+            sample = self.driver.step(sent)
         except DriverError as exc:
             self.driver_failed(exc)
+            if self.fallback is not None:
+                self.fallback.predict(sent)
             return None
         self._driver_failing = False
+        if self.fallback is not None:
+            self.fallback.observe(sample.y, sent if sample.u_applied is None else sample.u_applied)
         return sample
 
     def applied_input(self, sample: DriverSample, u: float) -> float:
@@ -217,7 +295,9 @@ class PlantLoop:
         """Real time: distributions (p50 … p99.9, max, and the histogram's non-empty bins) of the
         control latency, of each tick's lateness against t_0 + k Ts and of the send period jitter
         |Δt − Ts| of /measurement."""
-        return {"control_latency_us": self.latencies_us.distribution(),
+        return {"on_command_loss": self.on_command_loss, "fallback_takeovers": self.fallback_takeovers,
+                "fallback_ticks": self.fallback_ticks, "late_warnings": self.late_warnings,
+                "control_latency_us": self.latencies_us.distribution(),
                 "tick_lateness_us": self.lateness_us.distribution(),
                 "send_period_jitter_us": self.send_jitter_us.distribution(),
                 "histograms": {"control_latency_us": self.latencies_us.sparse(),
@@ -304,6 +384,7 @@ class RealtimePacing:
         self.between_steps: Callable[[], None] = lambda: None     # GC safe point, in the node
         self._u_seen = False
         self.stop_event = threading.Event()
+        loop.arm_realtime()
 
     def command(self, u: float | None, arrived_ns: int | None = None) -> None:
         """A valid u (None: rejected, the last valid u stays) that reached this process at
@@ -316,6 +397,7 @@ class RealtimePacing:
         if not self._u_seen:
             self._u_seen = True
             loop.log("info", "first u received: the loop is closed")
+        loop.u_ever = True
         with loop.lock:
             loop.u_last = u
             loop.last_u_s = arrived_ns / 1e9
