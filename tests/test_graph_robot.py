@@ -1,5 +1,7 @@
 """The real-time loop survives what robots do: a stalled plant skips (never replays) the steps it
-missed, and a plant whose controller is gone turns its motor off (watchdog)."""
+missed; a plant whose controller is gone hands the robot to its fallback stabiliser until a
+restarted controller rejoins (plant.on_command_loss: fallback), or turns its motor off
+(motor_off)."""
 
 import os
 import signal
@@ -40,13 +42,35 @@ def test_a_stalled_plant_skips_the_missed_steps_and_keeps_balancing(graph):
 
 
 def test_the_plant_turns_its_motor_off_when_the_controller_is_gone(graph):
-    g = graph({"simulation.t_end": 1000.0, "tilt_limit": 10.0}, mode="realtime")
+    g = graph({"simulation.t_end": 1000.0, "tilt_limit": 10.0, "plant.on_command_loss": "motor_off"}, mode="realtime")
     wait_for(lambda: g.observer.count("/theta") >= 100, what="the loop running")
     os.killpg(g.processes["controller"].pid, signal.SIGKILL)
     wait_for(lambda: "motor off (u = 0) until u returns" in g.log_text("plant"), what="the watchdog tripping")
     result = g.stop()
     assert result.reports["plant"]["watchdog_trips"] == 1
     assert result.exit_codes["plant"] in (0, 3)        # motor off: the simulated robot may fall (tilt stop)
+
+
+def test_a_sigkilled_controller_restarted_at_once_rejoins_while_the_fallback_holds_the_robot(graph):
+    # the thesis's tilt_limit (1 rad) and watchdog (0.1 s): the robot must not reach it while the
+    # new controller process starts (seconds of imports and discovery on a loaded host)
+    g = graph({"simulation.t_end": 1000.0}, mode="realtime")
+    wait_for(lambda: g.observer.count("/theta") >= 100, what="the loop running")
+    wait_for(lambda: "first u received" in g.log_text("plant"), what="the loop closed")
+    g.restart("controller")                      # SIGKILL, reaped, the same command again
+    wait_for(lambda: "fallback stabiliser in charge" in g.log_text("plant"), timeout=120,
+             what="the plant's fallback taking over")
+    wait_for(lambda: "u is back" in g.log_text("plant").split("fallback stabiliser in charge", 1)[1], timeout=180,
+             what="the restarted controller's u applied again")
+    after = g.observer.count("/theta")
+    wait_for(lambda: g.observer.count("/theta") >= after + 100, timeout=120, what="100 steps after the rejoin")
+    assert g.processes["plant"].poll() is None, g.log_tails(["plant"])
+    result = g.stop()
+    assert result.exit_codes["plant"] == 0, result.logs["plant"]           # never the tilt status 3
+    assert "tilt limit exceeded" not in result.logs["plant"]
+    report = result.reports["plant"]
+    assert report["fallback_takeovers"] >= 1 and report["fallback_ticks"] > 0
+    assert result.exit_codes["controller"] == 0, result.logs["controller"]
 
 
 class _EarlyMonitor:

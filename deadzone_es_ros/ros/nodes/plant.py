@@ -80,7 +80,8 @@ class PlantNode(Node):
                           if pacing.lockstep else None)
         self.u_seq = SequenceCheck(self, _U.name)
         self.u_guard = NanGuard(self, _U.name, "applying the last valid u instead")
-        self.u_gate = InputGate(self, _U.name, pacing.lockstep, "motor off (u = 0)")
+        self.u_gate = InputGate(self, _U.name, pacing.lockstep, "fallback stabiliser in charge" if loop.fallback
+                                is not None else "motor off (u = 0)")
         # Real time: the loop thread takes every u that has arrived just before it applies one
         # (take_commands), as a robot driver reads its command buffer on its own clock; the
         # executor leaves this reader alone, and the reader is best effort (command_reader_qos:
