@@ -1,9 +1,10 @@
-"""``deadzone-es bench offline|graph|es|profile|restart``: simulator throughput, node-graph timing,
-estimator convergence, where lockstep CPU goes, restart times."""
+"""``deadzone-es bench offline|graph|es|profile|restart|controller-kill``: simulator throughput,
+node-graph timing, estimator convergence, where lockstep CPU goes, restart times, whether a
+controller crash tips the robot."""
 
 from __future__ import annotations
 
-from ...benchmarks import es, graph, offline, profile, restart
+from ...benchmarks import controller_kill, es, graph, offline, profile, restart
 
 HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
 
@@ -14,6 +15,8 @@ BENCHMARKS = {
     "graph": (graph, "3-node graph: lockstep steps/s, ping-pong RTT floor, real-time jitter and latency"),
     "profile": (profile, "where the CPU of a lockstep run goes, per process (py-spy)"),
     "restart": (restart, "how long a SIGKILLed plant, controller or seeker takes to rejoin the real-time loop"),
+    "controller-kill": (controller_kill, "SIGKILL the real-time controller and restart it at once, --runs times: "
+                                         "the gap, peak |theta|, whether the robot reached the tilt limit"),
 }
 
 
