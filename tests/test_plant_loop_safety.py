@@ -151,3 +151,17 @@ def test_the_report_counts_takeovers_and_ticks_in_charge():
     report = loop.realtime_report()
     assert report["on_command_loss"] == "fallback"
     assert report["fallback_takeovers"] == 1 and abs(report["fallback_ticks"] - 290) <= 1
+
+
+def test_a_refused_second_publisher_hands_the_robot_to_the_fallback_not_to_motor_off():
+    cfg = build_config({"simulation.t_end": 1.0})
+    driver = FakeDriver()
+    loop, pacing, _, schedule, clock, lines = _loop(cfg, driver)
+    reference = FallbackStabiliser(build_design(cfg))
+    pacing.command(2.0, clock())
+    pacing.tick(schedule.wait())
+    reference.observe((0.0, -0.0), 1.0)
+    pacing.refused()                              # a second publisher on /u: neither is obeyed
+    expected = reference.command()
+    pacing.tick(schedule.wait())
+    assert driver.commands == [2.0, min(max(expected, -20.0), 20.0)] and loop.fallback_takeovers == 1
