@@ -135,6 +135,7 @@ class PlantLoop:
         self.send_jitter_us = Histogram(width=1.0, bins=100_000)   # |Δt − Ts| of the /measurement publications
         self._driver_failing = False
         self._fallback_since = 0   # fallback_ticks when the fallback last took over
+        self._fallback_u = 0.0     # u_fb(k) = −K x̂(k|k−1), computed after step k−1 (x̂(0|−1) = 0)
 
     def arm_realtime(self) -> None:
         """Real time (the pacing calls it once): the fallback stabiliser (``plant.on_command_loss:
@@ -164,7 +165,7 @@ class PlantLoop:
         stabiliser's u_fb(k) = −K x̂(k|k−1) (eq 4.13, δ = 0) where it is in charge, else 0 (motor off)."""
         if self.fallback_in_charge():
             self.fallback_ticks += 1
-            return self.fallback.command()
+            return self._fallback_u
         return 0.0
 
     def late_control(self, now_ns: int) -> None:
@@ -264,9 +265,8 @@ class PlantLoop:
         return True
 
     def apply(self, u: float) -> DriverSample | None:
-        """The driver's step with the saturated u; None if its link failed (counted). The
-        fallback stabiliser (real time) follows the step: y(k) and the input applied, or the
-        prediction alone from the input sent when the link failed."""
+        """The driver's step with the saturated u; None if its link failed (counted; the
+        fallback stabiliser, real time, then predicts from the input sent)."""
         sent = self.saturate(u)
         try:
             sample = self.driver.step(sent)
@@ -274,11 +274,19 @@ class PlantLoop:
             self.driver_failed(exc)
             if self.fallback is not None:
                 self.fallback.predict(sent)
+                self._fallback_u = self.fallback.command()
             return None
         self._driver_failing = False
-        if self.fallback is not None:
-            self.fallback.observe(sample.y, sent if sample.u_applied is None else sample.u_applied)
         return sample
+
+    def follow(self, sample: DriverSample, u: float) -> None:
+        """Real time, after step k's publication (off the path from the deadline to it): the
+        fallback stabiliser's filter takes y(k) and the input applied, and its next command
+        u_fb(k+1) = −K x̂(k+1|k) is ready for the watchdog."""
+        fallback = self.fallback
+        if fallback is not None:
+            fallback.observe(sample.y, self.applied_input(sample, u))
+            self._fallback_u = fallback.command()
 
     def applied_input(self, sample: DriverSample, u: float) -> float:
         """What /measurement reports as applied: the hardware's value, or the command actually
@@ -483,6 +491,7 @@ class RealtimePacing:
         # the controller answers the measurement: first; stamped with the deadline in ROS time
         outputs.publish_measurement(sample.y, loop.applied_input(sample, u), tick.deadline_ns + self._wall_offset_ns)
         outputs.publish_theta(sample.theta)
+        loop.follow(sample, u)
         loop.lateness_us.add(tick.late_ns / 1e3)
         if previous is not None and not tick.missed:
             loop.send_jitter_us.add(abs(sent_ns - previous - loop.step_ns) / 1e3)
