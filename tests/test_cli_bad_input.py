@@ -36,6 +36,8 @@ def _one_line_exit_2(proc, *words):
     (("bench", "restart", "--repeats", "0"), ("--repeats",)),
     (("bench", "restart", "--nodes", "plant,bogus"), ("--nodes", "bogus")),
     (("bench", "restart", "--json", "/proc/no/such/dir/r.json"), ("--json",)),
+    (("bench", "controller-kill", "--runs", "0"), ("--runs",)),
+    (("bench", "controller-kill", "--json", "/proc/no/such/dir/r.json"), ("--json",)),
     (("bench", "graph", "--realtime-only", "--probe-period-us", "5"), ("--probe-period-us",)),
     (("run", "--t-end", "1", "--namespace", "bad ns"), ("--namespace", "'bad ns' is not a valid ROS name")),
     (("run", "--t-end", "1", "--log-dir", "/etc/passwd/x"), ("--log-dir", "Not a directory")),
