@@ -21,6 +21,8 @@
 /**/plant:
   ros__parameters:
     realtime.priority: 80
+    plant.on_command_loss: fallback   # the default: the plant's own LQG holds the robot while the controller restarts (docs/safety.md)
+    plant.late_window: 1.0            # [s] late-control rate window: a warning at 10 % late, the recovery at 2 % (docs/safety.md)
 /**/controller:
   ros__parameters:
     realtime.priority: 70
