@@ -1,9 +1,10 @@
-"""``deadzone-es bench offline|graph|es|profile|restart|recorder-stop``: simulator throughput, node-graph timing,
-estimator convergence, where lockstep CPU goes, restart times."""
+"""``deadzone-es bench offline|graph|es|profile|restart|controller-kill|recorder-stop``: simulator
+throughput, node-graph timing, estimator convergence, where lockstep CPU goes, restart times,
+whether a controller crash tips the robot, how fast a recorder stops."""
 
 from __future__ import annotations
 
-from ...benchmarks import es, graph, offline, profile, recorder_stop, restart
+from ...benchmarks import controller_kill, es, graph, offline, profile, recorder_stop, restart
 
 HELP = "benchmarks: 'offline' simulator throughput, 'graph' node-graph timing, 'es' estimator convergence"
 
@@ -16,6 +17,8 @@ BENCHMARKS = {
     "restart": (restart, "how long a SIGKILLed plant, controller or seeker takes to rejoin the real-time loop"),
     "recorder-stop": (recorder_stop, "how long a standalone recorder takes to stop on SIGINT while a real-time "
                                      "graph runs, and what its bag holds"),
+    "controller-kill": (controller_kill, "SIGKILL the real-time controller and restart it at once, --runs times: "
+                                         "the gap, peak |theta|, whether the robot reached the tilt limit"),
 }
 
 
