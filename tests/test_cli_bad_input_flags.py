@@ -174,6 +174,12 @@ CASES = [
     (("check-driver", "--off-tolerance", "-1"), ("--off-tolerance",)),
     (("check-driver", "--wait", "-5"), ("--wait",)),
     (("check-driver", "--json", "{tmp}"), ("--json", "is a directory")),
+    # bench controller-kill
+    (("bench", "controller-kill", "--runs", "0"), ("--runs",)),
+    (("bench", "controller-kill", "--config", "{tmp}/none.yaml"), ("cannot read configuration",)),
+    (("bench", "controller-kill", "--json", "{tmp}"), ("--json", "is a directory")),
+    (("bench", "controller-kill", "--seed", "x"), ("--seed", "invalid int")),
+    (("bench", "controller-kill", "--on-command-loss", "bogus"), ("--on-command-loss", "invalid choice")),
 ]
 
 #: options that take no value (nothing to get wrong) and the parser's own
