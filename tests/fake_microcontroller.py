@@ -11,7 +11,8 @@ off (u = 0), so the physics goes on while the host is away, until commands retur
 
 prints ``port N`` on stdout once it listens, then reads fault commands on stdin, one a line:
 ``dead N`` (the next N commands are lost: not applied, no answer), ``garble`` (the next answer
-has a byte flipped), ``late S`` (the next answer is sent S seconds late), ``status`` (one JSON
+has a byte flipped), ``late S`` (the next answer is sent S seconds late) — each answered ``ok``
+once armed —, ``status`` (one JSON
 line: steps, theta_max, fell, watchdog_trips, motor_off_steps, lost_commands, bad_commands).
 Loopback only (127.0.0.1). Exits on EOF of stdin.
 """
@@ -123,6 +124,10 @@ class FakeMicrocontroller:
                 self.faults["late"].append(float(words[1]))
             elif words[0] == "status":
                 print(json.dumps(self.status), flush=True)
+                return
+            else:
+                return
+            print("ok", flush=True)        # the fault is armed: the host's next command meets it
 
 
 def main(argv=None) -> int:

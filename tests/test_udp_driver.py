@@ -31,11 +31,18 @@ class Mcu:
         self.port = int(line.split()[1])
 
     def send(self, line: str) -> None:
+        """A fault command, returning once the firmware has armed it (its ``ok``): the host's
+        next command meets the fault, however loaded the machine."""
+        self._write(line)
+        answer = self.proc.stdout.readline()
+        assert answer.strip() == "ok", answer
+
+    def _write(self, line: str) -> None:
         self.proc.stdin.write(line + "\n")
         self.proc.stdin.flush()
 
     def status(self) -> dict:
-        self.send("status")
+        self._write("status")
         return json.loads(self.proc.stdout.readline())
 
     def close(self) -> None:
