@@ -124,6 +124,22 @@ def start_answer_collector(node, idle_s: float = 1.0) -> AnswerCollector | None:
     return collector
 
 
+
+def runtime_log(node: Node) -> Callable[[str, str], None]:
+    """``log(level, line)`` for a ROS-free runtime (the plant loop, the seeker's pacing) through
+    ``node``'s logger; level error, warning or else info (rclpy ties a severity to the calling
+    line: one call per level)."""
+    logger = node.get_logger()
+
+    def log(level: str, line: str) -> None:
+        if level == "error":
+            logger.error(line)
+        elif level == "warning":
+            logger.warning(line)
+        else:
+            logger.info(line)
+    return log
+
 def process_age_s() -> float | None:
     """Seconds since this process started (Linux /proc, 10 ms resolution); None elsewhere."""
     fields = proc_stat_fields()

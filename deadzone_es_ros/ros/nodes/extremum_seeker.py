@@ -25,7 +25,7 @@ from ...io.state_file import StateFileError, read_delta_hat, write_delta_hat
 from ...core.topology import BY_NAME, published_by, readers
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..intra_process import IntraProcessBus, create_publisher, create_subscription
-from ..lifecycle import lockstep_peers, main_for, start_answer_collector, wait_until_matched
+from ..lifecycle import lockstep_peers, main_for, runtime_log, start_answer_collector, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import topic_qos
 
@@ -44,7 +44,7 @@ class ExtremumSeekerNode(Node):
         if intra_process is not None:        # composed (graph_container --use-intra-process-comms)
             intra_process.join(self, self.mode)
         pacing = SEEKER_PACINGS[self.mode]
-        self.runtime = pacing(config, build_seeker(config), self._log)
+        self.runtime = pacing(config, build_seeker(config), runtime_log(self))
         self.seeker = self.runtime.seeker
         self.state_file = config.parameters["extremum_seeker.state_file"]
         self._state_error = False
@@ -69,16 +69,6 @@ class ExtremumSeekerNode(Node):
                                                            topic_qos(_THETA.name))
         self.create_service(SetBool, "~/enable", self.on_enable)
         self.create_service(Trigger, "~/reset", self.on_reset)
-
-    def _log(self, level: str, line: str) -> None:
-        """The runtime's log lines (rclpy ties a severity to the calling line: one call per level)."""
-        logger = self.get_logger()
-        if level == "error":
-            logger.error(line)
-        elif level == "warning":
-            logger.warning(line)
-        else:
-            logger.info(line)
 
     @property
     def ready(self) -> bool:

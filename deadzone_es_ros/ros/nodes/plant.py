@@ -37,7 +37,7 @@ from ...core.topology import BY_NAME, readers
 from ..executor import can_take, take_queued
 from ..guards import InputGate, NanGuard, SequenceCheck
 from ..intra_process import IntraProcessBus, create_publisher, create_subscription
-from ..lifecycle import NodeExit, lockstep_peers, main_for, wait_until_matched
+from ..lifecycle import NodeExit, lockstep_peers, main_for, runtime_log, wait_until_matched
 from ..parameters import declare_node_parameters
 from ..qos import command_reader_qos, topic_qos
 from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
@@ -55,7 +55,7 @@ class PlantNode(Node):
         if intra_process is not None:        # composed (graph_container --use-intra-process-comms)
             intra_process.join(self, self.mode)
         self.driver = load_driver(config, outputs=len(plant_model(config).output_names))
-        self.loop = loop = PlantLoop(config, self.driver, self, self._log)
+        self.loop = loop = PlantLoop(config, self.driver, self, runtime_log(self))
         self.pacing = pacing = PACINGS[self.mode](loop)
         self.steps = config.steps
         self.sample_time = config.sample_time
@@ -98,16 +98,6 @@ class PlantNode(Node):
         if taken:
             self.sub_u.taken_by_owner = True      # LeanExecutor: not in its wait set
             pacing.take_commands = self._take_commands
-
-    def _log(self, level: str, line: str) -> None:
-        """The runtime's log lines (rclpy ties a severity to the calling line: one call per level)."""
-        logger = self.get_logger()
-        if level == "error":
-            logger.error(line)
-        elif level == "warning":
-            logger.warning(line)
-        else:
-            logger.info(line)
 
     @property
     def running(self) -> bool:
