@@ -4,9 +4,10 @@ Convergence time = the time after the ES start from which δ̂ stays within ±to
 to the end of the run (∞ when it is outside at the end). Each (estimator, model) pair is one
 batched simulation over the start values δ̂(0) (rows), so a table costs a few seconds.
 
-Every estimator runs with its own preset (:data:`PRESETS`) on top of the model's parameter
-file: the thesis's MOPP as printed, the dither-based estimators on a shorter dither, and the
-secant estimator with ``config/fast.yaml``.
+Every estimator runs with its own preset (registered with it: :data:`PRESETS`) on top of the
+model's parameter files (registered with the model: ``core.models.model_files``): the thesis's
+MOPP as printed, the dither-based estimators on a shorter dither, the secant estimator with
+``config/fast.yaml``. The models are the registered linear ones (``core.models.linear_models``).
 """
 
 from __future__ import annotations
@@ -16,22 +17,13 @@ import time
 
 import numpy as np
 
+from ..core.estimators import BENCH_PRESETS, bench_preset
+from ..core.models import linear_models, model_files
 from ..io.parameter_files import default_config_path, load_config
 
-#: model -> parameter files (physical.yaml first, as the docs load them).
-MODEL_FILES = {"physical": ("physical.yaml",), "clmoesp": ("physical.yaml", "clmoesp.yaml")}
-
-_DITHER = {"extremum_seeker.period": 600, "extremum_seeker.amplitude": 0.15, "extremum_seeker.phase": 100,
-           "extremum_seeker.auto_tune": True}
-#: estimator -> (parameter files added after the model's, overrides)
-PRESETS: dict[str, tuple[tuple[str, ...], dict]] = {
-    "mopp": ((), {}),                                                     # the thesis as printed
-    "hpf": ((), {**_DITHER, "extremum_seeker.gain": 0.03}),
-    "newton": ((), {**_DITHER, "extremum_seeker.gain": 0.01}),
-    "lsq": ((), {**_DITHER, "extremum_seeker.gain": 0.03}),
-    "secant": (("fast.yaml",), {}),
-    "edge": (("robust.yaml",), {}),
-}
+#: estimator -> (parameter files added after the model's, overrides): the presets registered
+#: with each estimator (core.estimators.register_estimator), extension modules' included.
+PRESETS = BENCH_PRESETS
 
 
 def convergence_time(delta_hat: np.ndarray, target, start_step: int, sample_time: float,
@@ -52,8 +44,8 @@ def convergence_time(delta_hat: np.ndarray, target, start_step: int, sample_time
 
 def model_config(model: str, estimator: str, es_time: float, **overrides):
     """The configuration of ``estimator``'s preset on ``model``, ES running ``es_time`` s."""
-    files, preset = PRESETS.get(estimator, ((), {}))
-    paths = [default_config_path(name) for name in MODEL_FILES[model] + files]
+    files, preset = bench_preset(estimator)
+    paths = [default_config_path(name) for name in model_files(model) + files]
     base = load_config(paths)
     values = {"extremum_seeker.estimator": estimator, **preset, **overrides}
     start = values.get("extremum_seeker.start_time", base.parameters["extremum_seeker.start_time"])
@@ -74,7 +66,8 @@ def run_cases(model: str, estimator: str, starts, es_time: float, true_dead_zone
 
 def add_arguments(parser) -> None:
     parser.add_argument("--estimators", default=",".join(PRESETS), help="comma-separated estimators")
-    parser.add_argument("--models", default="physical,clmoesp", help="comma-separated models")
+    parser.add_argument("--models", default=",".join(linear_models()),
+                        help="comma-separated models (the registered linear ones)")
     parser.add_argument("--starts", default="0,1,3,4", help="comma-separated delta_hat(0) values")
     parser.add_argument("--es-time", type=float, default=100.0, metavar="S", help="seconds of ES per run")
     parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
@@ -93,7 +86,7 @@ def check_arguments(args):
     from ..core.parameters import SPECS
 
     estimators = name_list(args.estimators, "--estimators", SPECS["extremum_seeker.estimator"].allowed())
-    models = name_list(args.models, "--models", tuple(MODEL_FILES))
+    models = name_list(args.models, "--models", linear_models())
     starts = number_list(args.starts, "--starts", "extremum_seeker.delta_hat_initial")
     check_number(args.es_time, "--es-time", 0.0, exclusive=True)
     check_output(args.json, "--json")

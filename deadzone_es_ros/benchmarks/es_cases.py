@@ -26,7 +26,7 @@ import numpy as np
 
 from ..cli.errors import CliError
 from ..io.parameter_files import default_config_path, load_config
-from .es import MODEL_FILES
+from ..core.models import linear_models, model_files
 
 PRESET = "robust.yaml"
 TOL = 0.1
@@ -38,7 +38,7 @@ STARTS = (0.0, 1.0, 3.0, 4.0)
 def case_config(model: str, es_time: float, true_dead_zone: float = 2.0, noise: float = 0.0, seed: int = 0,
                 schedule: str = ""):
     """``config/robust.yaml`` on ``model`` with the plant's δ, noise and schedule set."""
-    paths = [default_config_path(name) for name in MODEL_FILES[model] + (PRESET,)]
+    paths = [default_config_path(name) for name in model_files(model) + (PRESET,)]
     base = load_config(paths)
     start = float(base.parameters["extremum_seeker.start_time"])
     return base.with_overrides(**{"true_dead_zone": float(true_dead_zone), "measurement_noise_std": float(noise),
@@ -86,7 +86,7 @@ def _row(case: str, setting: str, goal: str, result: str, met: bool) -> dict:
 
 def case_noise_free():
     rows = []
-    for model in ("physical", "clmoesp"):
+    for model in linear_models():
         for target in (1.0, 2.0, 3.0):
             config = case_config(model, 60.0, target)
             delta_hat, width = run(config, STARTS)

@@ -21,11 +21,13 @@ import sys
 import numpy as np
 
 from ..core.lqg import KALMAN_INPUTS
+from ..core.models import linear_models, model_files
 from ..core.simulation import simulate, static_cost_map
 from ..core.summary import run_summary
 from ..io.parameter_files import default_config_path, load_config
 
-MODEL_FILES = {"physical": ("physical.yaml",), "clmoesp": ("physical.yaml", "clmoesp.yaml")}
+#: model -> parameter files: every registered linear model (core.models.linear_models)
+MODEL_FILES = {model: model_files(model) for model in linear_models()}
 SEEKER_FILES = {"thesis MOPP": (), "fast.yaml": ("fast.yaml",)}
 #: the thesis experiment's schedule (§4.4.2): 1000 s, ES on at 200 s (also for fast.yaml, so the
 #: rows compare; issue 18's table was measured so)

@@ -80,6 +80,9 @@ class ExtremumSeekerConfig:
     edge_margin: float = 0.04         # edge: δ̂ settles this far above the edge
     watch_holds: int = 3              # edge: quiet holds before a re-measurement below the edge
     theta_limit: float = float("inf")  # |θ| beyond this is implausible: rejected like a non-finite sample
+    #: every ``extremum_seeker.*`` value by its short name, the fields above included: an
+    #: estimator of core/extensions reads its own registered parameters here
+    parameters: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False, hash=False)
 
     @property
     def stale_after_s(self) -> float:
@@ -171,7 +174,9 @@ def _seeker_config(v: Mapping[str, Any]) -> ExtremumSeekerConfig:
         hold_tolerance=v["extremum_seeker.hold_tolerance"], hold_max=v["extremum_seeker.hold_max"],
         probe_step=v["extremum_seeker.probe_step"], step_limit=v["extremum_seeker.step_limit"],
         significance=v["extremum_seeker.significance"], edge_margin=v["extremum_seeker.edge_margin"],
-        watch_holds=v["extremum_seeker.watch_holds"])
+        watch_holds=v["extremum_seeker.watch_holds"],
+        parameters={name.split(".", 1)[1]: value for name, value in v.items()
+                    if name.startswith("extremum_seeker.")})
 
 
 __all__ = ["ConfigError", "PlantConfig", "ControllerConfig", "ExtremumSeekerConfig", "ExperimentConfig",

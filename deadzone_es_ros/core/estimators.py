@@ -17,7 +17,7 @@ The interface (:class:`GradientEstimator`)::
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Protocol
 
 import numpy as np
 
@@ -797,16 +797,35 @@ EstimatorFactory = Callable[["ExtremumSeekerConfig", int, Dither], GradientEstim
 
 #: name -> factory; the choices of ``extremum_seeker.estimator``.
 ESTIMATORS: dict[str, EstimatorFactory] = {}
+#: name -> (parameter files loaded after the model's, overrides): the preset ``bench es`` and
+#: ``study --estimator`` run the estimator with.
+BENCH_PRESETS: dict[str, tuple[tuple[str, ...], dict]] = {}
 
 
-def register_estimator(name: str, factory: EstimatorFactory) -> None:
-    """Make a gradient estimator selectable by ``extremum_seeker.estimator: <name>``."""
+def register_estimator(name: str, factory: EstimatorFactory,
+                       bench_preset: tuple[tuple[str, ...], Mapping[str, Any]] | None = None) -> None:
+    """Make a gradient estimator selectable by ``extremum_seeker.estimator: <name>``;
+    ``bench_preset`` = (config files, overrides) for ``bench es`` (none: the model's files as they are)."""
     ESTIMATORS[name] = factory
+    files, overrides = bench_preset or ((), {})
+    BENCH_PRESETS[name] = (tuple(files), dict(overrides))
 
 
-register_estimator("mopp", MoppEstimator)
-register_estimator("hpf", HighPassEstimator)
-register_estimator("newton", NewtonEstimator)
-register_estimator("lsq", LeastSquaresEstimator)
-register_estimator("secant", SecantEstimator)
-register_estimator("edge", EdgeEstimator)
+def bench_preset(name: str) -> tuple[tuple[str, ...], dict]:
+    """The registered ``bench es`` preset of estimator ``name`` (files, overrides)."""
+    files, overrides = BENCH_PRESETS.get(name, ((), {}))
+    return files, dict(overrides)
+
+
+_DITHER = {"extremum_seeker.period": 600, "extremum_seeker.amplitude": 0.15, "extremum_seeker.phase": 100,
+           "extremum_seeker.auto_tune": True}
+register_estimator("mopp", MoppEstimator, ((), {}))                              # the thesis as printed
+register_estimator("hpf", HighPassEstimator, ((), {**_DITHER, "extremum_seeker.gain": 0.03}))
+register_estimator("newton", NewtonEstimator, ((), {**_DITHER, "extremum_seeker.gain": 0.01}))
+register_estimator("lsq", LeastSquaresEstimator, ((), {**_DITHER, "extremum_seeker.gain": 0.03}))
+register_estimator("secant", SecantEstimator, (("fast.yaml",), {}))
+register_estimator("edge", EdgeEstimator, (("robust.yaml",), {}))
+
+from . import extensions as _extensions  # noqa: E402  (its modules import this one)
+
+_extensions.load()

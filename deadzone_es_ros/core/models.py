@@ -181,6 +181,11 @@ class ModelFamily:
     #: parameters the model comes with ({dotted name: value}): they replace the table's defaults
     #: whenever this model is the plant's (``plant.model``) and the user did not set them.
     presets: Mapping[str, Any] = field(default_factory=dict)
+    #: its parameter files in config/, in load order (e.g. physical.yaml, then its overlay)
+    files: tuple[str, ...] = ()
+    #: a linear model of the thesis's experiment: ``study``, ``bench es`` (and its goal cases)
+    #: and the Kalman-input study run on it (:func:`linear_models`)
+    linear: bool = False
 
 
 #: name -> family; the choices of ``plant.model`` and ``controller.design_model``.
@@ -188,12 +193,30 @@ MODELS: dict[str, ModelFamily] = {}
 
 
 def register_model(name: str, build: Callable[[Mapping[str, Any]], WheelModel], description: str,
-                   presets: Mapping[str, Any] | None = None) -> None:
-    """Add a model family to the registry (its parameters go into the parameter table).
+                   presets: Mapping[str, Any] | None = None, files: tuple[str, ...] = (),
+                   linear: bool = False) -> None:
+    """Add a model family to the registry (its parameters go into the parameter table:
+    :func:`~deadzone_es_ros.core.parameter_spec.register_parameters`).
 
     ``presets`` are the values the model's experiment needs beyond the table's defaults (e.g. a
-    tilt limit for states that are not in radians); :func:`model_presets` hands them out."""
-    MODELS[name] = ModelFamily(name, build, description, dict(presets or {}))
+    tilt limit for states that are not in radians); :func:`model_presets` hands them out.
+    ``files``: the parameter files of its experiment (the last one sets ``plant.model``);
+    ``linear``: the model joins the thesis studies (:func:`linear_models`)."""
+    if linear and not files:
+        raise ConfigError(f"model {name!r}: a linear model names its parameter files")
+    MODELS[name] = ModelFamily(name, build, description, dict(presets or {}), tuple(files), bool(linear))
+
+
+def linear_models() -> tuple[str, ...]:
+    """The registered linear models of the thesis's experiment, in registration order (physical,
+    clmoesp, then those of :mod:`.extensions`): the list ``study --model``, ``bench es
+    --models``, ``bench es --cases`` and the Kalman-input study run on."""
+    return tuple(name for name, family in MODELS.items() if family.linear)
+
+
+def model_files(name: str) -> tuple[str, ...]:
+    """The parameter files (in config/) of linear model ``name``'s experiment."""
+    return MODELS[name].files
 
 
 def model_presets(name: Any) -> dict[str, Any]:
@@ -207,12 +230,14 @@ def model_presets(name: Any) -> dict[str, Any]:
     return dict(family.presets) if family is not None else {}
 
 
-register_model("physical", physical_model, "physical-equation model, Table 4.1, ZOH at Ts (§4.2.1, §4.3)")
+register_model("physical", physical_model, "physical-equation model, Table 4.1, ZOH at Ts (§4.2.1, §4.3)",
+               files=("physical.yaml",), linear=True)
 # The CL-MOESP experiment of §4.5: its identified states are not in radians (the start-up
 # transient of x5 reaches ~1.4, beyond the 1 rad tilt stop), and K = 3, the thesis's gain, does
 # not settle on this model while K = 1 converges (README table).
 register_model("clmoesp", clmoesp_model, "5-state CL-MOESP identified model as printed (§4.2.2)",
-               presets={"tilt_limit": 10.0, "extremum_seeker.gain": 1.0})
+               presets={"tilt_limit": 10.0, "extremum_seeker.gain": 1.0},
+               files=("physical.yaml", "clmoesp.yaml"), linear=True)
 def nonlinear_model(params: Mapping[str, Any]) -> WheelModel:
     """The nonlinear twin's linearisation at upright, ZOH at Ts (:func:`.twin.linearised_model`):
     the plant itself is :class:`.twin.NonlinearWheelPlant` (A.1–A.2 by RK4)."""
@@ -234,3 +259,8 @@ def build_model(params: Mapping[str, Any], name: str) -> WheelModel:
     if family is None:
         raise ConfigError(f"model {name!r} is not one of {', '.join(MODELS)}")
     return family.build(params)
+
+
+from . import extensions as _extensions  # noqa: E402  (its modules import this one)
+
+_extensions.load()

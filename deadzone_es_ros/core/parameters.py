@@ -14,37 +14,16 @@ Names are the dotted ROS parameter names (``extremum_seeker.gain`` is ``gain`` u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
+from . import parameter_spec
 from .errors import ConfigError
 from .estimators import ESTIMATORS
 from .models import MODELS, model_presets
+from .parameter_spec import ParameterSpec, register_parameters
 from .topology import MODES
 
 _INF = math.inf
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One parameter: type (``bool``, ``double``, ``integer``, ``string``, ``double_array``), default, range.
-
-    ``choices`` may be a callable so that registries filled at import time (models,
-    gradient estimators) give the current list.
-    """
-
-    name: str
-    kind: str
-    default: Any
-    description: str
-    minimum: float | None = None
-    maximum: float | None = None
-    exclusive_minimum: bool = False
-    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] = ()
-    nodes: tuple[str, ...] = ("plant", "controller", "extremum_seeker")
-
-    def allowed(self) -> tuple[str, ...]:
-        return tuple(self.choices()) if callable(self.choices) else self.choices
 
 
 _PLANT, _CTRL, _ES = ("plant",), ("controller",), ("extremum_seeker",)
@@ -69,7 +48,7 @@ def _physical(name: str, default: float, description: str, positive: bool = True
                          nodes=_PLANT_CTRL)
 
 
-PARAMETERS: tuple[ParameterSpec, ...] = (
+PARAMETERS: list[ParameterSpec] = [
     # -- the loop ---------------------------------------------------------------------------
     ParameterSpec("sample_time", "double", 0.01, "sampling period Ts [s] (§4.3)", 0.0, 1.0, True, nodes=_ALL),
     ParameterSpec("mode", "string", "lockstep",
@@ -374,9 +353,20 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("extremum_seeker.watch_holds", "integer", 3,
                   "edge: after this many quiet holds at the edge, re-measure 1.5*edge_margin below it "
                   "(follows a dead-zone that shrinks)", 1, 10**6, nodes=_ES),
-)
+]
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
+
+
+def _add(spec: ParameterSpec) -> None:
+    """A row registered by an extension module (:func:`.parameter_spec.register_parameters`)."""
+    if spec.name in SPECS:
+        raise ConfigError(f"parameter {spec.name!r} is registered twice")
+    PARAMETERS.append(spec)
+    SPECS[spec.name] = spec
+
+
+parameter_spec.attach(_add)      # rows registered before this table existed, then every later one
 
 #: Names of earlier versions, read from old parameter files and bags: old name -> new name.
 RENAMED: dict[str, str] = {"model": "plant.model"}
@@ -475,5 +465,5 @@ def did_you_mean(name: str) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-__all__ = ["ConfigError", "ParameterSpec", "PARAMETERS", "SPECS", "RENAMED", "specs_for", "defaults",
+__all__ = ["ConfigError", "ParameterSpec", "register_parameters", "PARAMETERS", "SPECS", "RENAMED", "specs_for", "defaults",
            "canonical_names", "check_value", "check_parameters"]

@@ -42,8 +42,10 @@ THESIS_AMPLITUDE = 0.1134
 
 def add_arguments(parser) -> None:
     parser.add_argument("param", choices=tuple(STUDIES), help="the parameter varied")
-    parser.add_argument("--model", choices=("physical", "clmoesp"), default="clmoesp",
-                        help="plant model (the thesis's studies are on CL-MOESP)")
+    from ...core.models import linear_models
+
+    parser.add_argument("--model", choices=linear_models(), default="clmoesp",
+                        help="plant model, a registered linear one (the thesis's studies are on CL-MOESP)")
     parser.add_argument("--values", help="comma-separated values (default: the thesis's; L in multiples of N, "
                                          "a in multiples of 0.1134)")
     parser.add_argument("--estimator", default="mopp", help="gradient estimator (its bench preset is used)")
@@ -120,9 +122,11 @@ def base_config(args):
 
 
 def _model_file(model: str) -> str:
+    """The model's first parameter file (physical.yaml for the thesis's models): its t_end."""
+    from ...core.models import model_files
     from ...io.parameter_files import default_config_path
 
-    return default_config_path("physical.yaml")
+    return default_config_path(model_files(model)[0])
 
 
 def run_study(config, param: str, values: list[float]) -> dict:
