@@ -113,9 +113,11 @@ def test_a_new_estimator_is_one_file_and_reaches_params_simulate_study_and_bench
     assert bench.returncode == 0, bench.stderr
     row = json.loads((package / "es.json").read_text())["rows"][0]
     assert (row["estimator"], row["model"]) == ("fd", "physical") and row["final_delta_hat"][0] > 0.1
-    study = _run(package, "study", "K", "--estimator", "fd", "--model", "physical", "--values", "0.01",
-                 "--t-end", "60", "--out", str(package / "study"))
+    study = _run(package, "study", "K", "--estimator", "fd", "--model", "physical", "--values", "0.01,0.03",
+                 "--t-end", "260", "--out", str(package / "study"))            # ES from 200 s (physical.yaml)
     assert study.returncode == 0, study.stderr
+    rows = json.loads((package / "study" / "study.json").read_text())["rows"]
+    assert rows[0]["final_delta_hat"] > 0.0 and rows[1]["final_delta_hat"] > rows[0]["final_delta_hat"]
 
 
 def test_a_new_linear_model_is_two_files_and_reaches_every_model_list(package):
