@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from ..core.estimators import BENCH_PRESETS, bench_preset
+from ..core.estimators import BENCH_PRESETS, ESTIMATORS, bench_preset
 from ..core.models import linear_models, model_files
 from ..io.parameter_files import default_config_path, load_config
 
@@ -65,7 +65,8 @@ def run_cases(model: str, estimator: str, starts, es_time: float, true_dead_zone
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--estimators", default=",".join(PRESETS), help="comma-separated estimators")
+    parser.add_argument("--estimators", default=",".join(ESTIMATORS),
+                        help="comma-separated estimators (the registered ones)")
     parser.add_argument("--models", default=",".join(linear_models()),
                         help="comma-separated models (the registered linear ones)")
     parser.add_argument("--starts", default="0,1,3,4", help="comma-separated delta_hat(0) values")
