@@ -115,11 +115,11 @@ def wait_until_running(proc, log_dir, stderr_path, marker: str) -> dict:
     return pids
 
 
-def start_run_verb(tmp_path, offset: int, reaper):
+def start_run_verb(tmp_path, offset: int, reaper, *extra):
     log_dir = tmp_path / "logs"
     stdout, stderr = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
     cmd = [sys.executable, "-m", "deadzone_es_ros.cli", "run", "--config", PHYSICAL, "--mode", "lockstep",
-           "--t-end", LONG_T_END, "--log-dir", str(log_dir)]
+           "--t-end", LONG_T_END, "--log-dir", str(log_dir), *extra]
     with open(stdout, "w") as out, open(stderr, "w") as err:
         proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, cwd=ROOT,
                                 env=child_env(offset), start_new_session=True)
@@ -152,6 +152,17 @@ def test_run_verb_killed_by_sigkill_leaves_no_node_behind(tmp_path, reaper):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=DEADLINE_S)
     assert_nodes_gone(pids)          # PR_SET_PDEATHSIG: each node gets SIGTERM from the kernel
+
+
+def test_run_verb_killed_by_sigkill_leaves_no_recorder_behind(tmp_path, reaper):
+    """The standalone recorder ends with its orchestrator too (it was found alive at PPID 1 an
+    hour after a killed test run: it never asked for the parent-death signal)."""
+    proc, pids, _, _ = start_run_verb(tmp_path, 64, reaper, "--record", str(tmp_path / "bag"))
+    recorder = wait_for(lambda: node_pids(str(tmp_path / "logs")).get("recorder"), timeout=3 * DEADLINE_S,
+                        what="the recorder's pid")
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=DEADLINE_S)
+    assert_nodes_gone({**pids, "recorder": recorder})
 
 
 GRAPH_SCRIPT = textwrap.dedent("""

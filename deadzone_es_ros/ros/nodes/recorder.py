@@ -54,7 +54,7 @@ from ...io.bag import (RECORDING_METADATA_NAME, BagError, BagWriter, describe_co
 from ...io.bag.provenance import GRAPH_NODES  # noqa: E402
 from ...io.cdr import clock_stamp_ns  # noqa: E402
 from ...io.parameter_files import load_parameter_files  # noqa: E402
-from ..environment import RECORDER_PROGRESS_FILE, REPORT_DIR_ENV  # noqa: E402
+from ..environment import RECORDER_PROGRESS_FILE, REPORT_DIR_ENV, exit_with_parent  # noqa: E402
 from ..executor import RCLError, make_executor, take_queued  # noqa: E402
 from ..guards import SequenceTracker, sequence_number  # noqa: E402
 from ..message_types import UnknownMessageType, message_class  # noqa: E402
@@ -596,6 +596,7 @@ def spin_until_signalled(node: Recorder, quiet_s: float = IN_FLIGHT_QUIET_S, cap
 
 
 def main(args=None) -> int:
+    exit_with_parent()        # started by an orchestrator (DEADZONE_ES_PARENT_PID): end when it is gone
     # Our own SIGINT/SIGTERM handlers (not rclpy's): the context must stay up to take what is in flight.
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
