@@ -107,3 +107,21 @@ def pytest_collection_modifyitems(items):
         # worker: a block may use what an earlier block of its page wrote (a bag, a model file)
         if item.get_closest_marker("graph") is not None or item.path.suffix == ".md":
             item.add_marker(pytest.mark.xdist_group("graph"))
+        if item.path.suffix == ".md":
+            item.repr_failure = _command_block_failure
+
+
+def _command_block_failure(excinfo, style=None):
+    """A failed command block's report as text: the block, its exit status and its output.
+    (pytest-codeblocks reports ``excinfo.value.args[0]``, for a failed command its exit status,
+    an int, which pytest-xdist cannot carry back from a worker: the whole run crashed.)"""
+    import subprocess
+
+    exc = excinfo.value
+    if isinstance(exc, subprocess.CalledProcessError):
+        def text(data):
+            return data.decode(errors="replace") if isinstance(data, bytes) else str(data or "")
+
+        return (f"command block exited {exc.returncode}:\n{exc.cmd}\n--- stdout ---\n{text(exc.stdout)[-3000:]}"
+                f"\n--- stderr ---\n{text(exc.stderr)[-3000:]}")
+    return str(exc.args[0]) if exc.args else repr(exc)
