@@ -94,21 +94,19 @@ def pytest_runtest_makereport(item, call):
             report.sections.append((f"{fixture} {index}: node logs", text))
 
 
-def pytest_collection_modifyitems(items):
-    """Safety net: a test that uses a graph fixture is a graph test even if its marker was forgotten.
-    Under pytest-xdist (``--dist loadgroup``) every graph test is in one group, so one worker runs
-    them one after another (one graph at a time, as on a single runner) while the others take the
-    tests that start no node."""
-    for item in items:
-        if {"graph", "module_graph"} & set(getattr(item, "fixturenames", ())):
-            if item.get_closest_marker("graph") is None:
-                item.add_marker(pytest.mark.graph)
-        # the README's and docs/' command blocks (pytest-codeblocks) run in file order on one
-        # worker: a block may use what an earlier block of its page wrote (a bag, a model file)
-        if item.get_closest_marker("graph") is not None or item.path.suffix == ".md":
-            item.add_marker(pytest.mark.xdist_group("graph"))
-        if item.path.suffix == ".md":
-            item.repr_failure = _command_block_failure
+def pytest_itemcollected(item):
+    """Safety net: a test that uses a graph fixture is a graph test even if its marker was
+    forgotten. scripts/test runs the graph tests in a pytest run of their own, one at a time
+    (pytest-xdist's --dist loadgroup did not keep them on one worker here: two graphs ran at once)."""
+    if {"graph", "module_graph"} & set(getattr(item, "fixturenames", ())):
+        if item.get_closest_marker("graph") is None:
+            item.add_marker(pytest.mark.graph)
+    # the README's and docs/' command blocks (pytest-codeblocks) run with the graph tests, one at a
+    # time in file order (scripts/test): a block may use what an earlier block of its page wrote
+    if item.path.suffix == ".md":
+        if item.get_closest_marker("graph") is None:
+            item.add_marker(pytest.mark.graph)
+        item.repr_failure = _command_block_failure
 
 
 def _command_block_failure(excinfo, style=None):
