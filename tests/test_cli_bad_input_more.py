@@ -29,6 +29,12 @@ def _cli(*args, cwd=None, fsize=None):
     a full disk) in a process of its own, whose limit cannot reach the test runner."""
     if not fsize:
         return cli(*map(str, args), cwd=cwd or ROOT)
+    # numba's cache of the kernels, written here without the limit: the process under it only
+    # loads it (on a fresh clone its first compile wrote the cache into the limit: 'File too large'
+    # before the output the test is about)
+    from deadzone_es_ros.core import kernels
+
+    kernels.warm_up()
 
     def limit():                                     # a full disk: writes past fsize bytes fail (EFBIG)
         resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
