@@ -288,6 +288,18 @@ class PlantLoop:
             fallback.observe(sample.y, self.applied_input(sample, u))
             self._fallback_u = fallback.command()
 
+    def next_sample(self, u: float) -> tuple[int, DriverSample] | None:
+        """Step k of the run with u: (k, the driver's sample), k counted as published; None once
+        the run is complete or when the driver's link failed this step (counted)."""
+        if self.complete():
+            return None
+        sample = self.apply(u)
+        if sample is None:
+            return None
+        k = self.k
+        self.k = k + 1
+        return k, sample
+
     def applied_input(self, sample: DriverSample, u: float) -> float:
         """What /measurement reports as applied: the hardware's value, or the command actually
         sent after the safety layer where the hardware does not know it."""
@@ -345,13 +357,10 @@ class LockstepPacing:
 
     def step(self, u: float) -> None:
         loop = self.loop
-        if loop.complete():
+        stepped = loop.next_sample(u)
+        if stepped is None:
             return
-        sample = loop.apply(u)
-        if sample is None:
-            return
-        k = loop.k
-        loop.k = k + 1
+        k, sample = stepped
         outputs = loop.outputs
         # The critical path first: θ → seeker → δ → controller is two hops, the measurement the
         # controller also needs is one.
@@ -467,13 +476,10 @@ class RealtimePacing:
         loop = self.loop
         self.take_commands()
         u = loop.watchdog(tick.now_ns / 1e9)
-        if loop.complete():
+        stepped = loop.next_sample(u)
+        if stepped is None:
             return
-        sample = loop.apply(u)
-        if sample is None:
-            return
-        k = loop.k
-        loop.k = k + 1
+        k, sample = stepped
         sent_ns = self.clock_ns()
         with loop.lock:
             previous, loop.last_publish_ns = loop.last_publish_ns, sent_ns
