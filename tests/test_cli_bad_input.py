@@ -152,6 +152,17 @@ def test_an_output_over_the_input_bag_is_refused_and_the_bag_stays(tmp_path, tar
     assert {path.name: path.read_bytes() for path in bag.iterdir()} == before
 
 
+def test_an_output_a_verb_wrote_into_the_bag_directory_may_be_written_again(tmp_path):
+    bag = tmp_path / "bag"
+    shutil.copytree(FIXTURE, bag)
+    recording = {path.name: path.read_bytes() for path in bag.iterdir()}
+    for _ in range(2):                       # the second run replaces its own summary, not the bag
+        proc = _cli("summarize", str(bag), "--json", str(bag / "summary.json"))
+        assert proc.returncode == 0, proc.stderr
+    assert (bag / "summary.json").is_file()
+    assert {name: (bag / name).read_bytes() for name in recording} == recording
+
+
 def test_simulate_on_a_full_disk_keeps_its_summary_and_leaves_no_half_written_file(tmp_path):
     import json
 

@@ -6,7 +6,8 @@ import pytest
 
 from deadzone_es_ros.core.config import build_config
 from deadzone_es_ros.core.errors import ConfigError
-from deadzone_es_ros.core.estimators import ESTIMATORS, MoppEstimator, register_estimator
+from deadzone_es_ros.core.estimators import (BENCH_PRESETS, ESTIMATORS, MoppEstimator, register_estimator,
+                                             unregister_estimator)
 from deadzone_es_ros.core.loop import build_controller, build_seeker, design_model, plant_model
 from deadzone_es_ros.core.models import MODELS, WheelModel, register_model
 from deadzone_es_ros.core.parameters import SPECS, check_value
@@ -51,6 +52,7 @@ class _HalfMopp(MoppEstimator):
 
 
 def test_a_registered_estimator_is_selected_by_its_parameter_and_drives_the_integrator():
+    before = (dict(ESTIMATORS), dict(BENCH_PRESETS))
     register_estimator("half_mopp_test", _HalfMopp)
     try:
         base = {"simulation.t_end": 30.0, "extremum_seeker.start_time": 10.0,
@@ -59,7 +61,8 @@ def test_a_registered_estimator_is_selected_by_its_parameter_and_drives_the_inte
         half = simulate(build_config({**base, "extremum_seeker.estimator": "half_mopp_test",
                                       "extremum_seeker.gain": 6.0}))
     finally:
-        del ESTIMATORS["half_mopp_test"]
+        unregister_estimator("half_mopp_test")
+    assert (ESTIMATORS, BENCH_PRESETS) == before          # nothing of the test left registered
     # K/2-halved gradient with 2K gain: the same integrator increments, to rounding.
     np.testing.assert_allclose(half["delta_hat"], mopp["delta_hat"], rtol=0, atol=1e-12)
     assert not np.allclose(mopp["delta_hat"], 1.0)

@@ -28,6 +28,16 @@ def test_study_loops_over_l_and_reports_a_refused_value(tmp_path):
     assert rows[1]["value"] == 360 and "final_delta_hat" in rows[1]
 
 
+def test_a_study_that_ends_before_the_seeker_starts_says_so_instead_of_converged_in_0_s(tmp_path, capsys):
+    out = tmp_path / "early"                  # physical.yaml: ES from 200 s; the run ends at 20 s
+    assert main(["study", "K", "--model", "physical", "--values", "1,3", "--t-end", "20", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "ES never started" in captured.out and "after the run's end at 20 s" in captured.err
+    rows = json.loads((out / "study.json").read_text())["rows"]
+    assert [row["time_to_0.1_s"] for row in rows] == [None, None]
+    assert all("never started" in row["note"] for row in rows)
+
+
 def test_bench_es_prints_a_table_for_tiny_inputs(tmp_path, capsys):
     path = tmp_path / "bench.json"
     assert main(["bench", "es", "--estimators", "secant,lsq", "--models", "physical", "--starts", "0",

@@ -29,8 +29,11 @@ PRESETS = BENCH_PRESETS
 def convergence_time(delta_hat: np.ndarray, target, start_step: int, sample_time: float,
                      tol: float = 0.1) -> np.ndarray:
     """Per row: seconds after ``start_step`` from which |δ̂ − target| ≤ tol until the end
-    (0 if it never leaves, ∞ if it is outside at the end)."""
+    (0 if it never leaves, ∞ if it is outside at the end; NaN if the run ends before
+    ``start_step``: extremum seeking never ran, so nothing converged)."""
     delta_hat = np.atleast_2d(delta_hat)[:, start_step:]
+    if delta_hat.shape[1] == 0:
+        return np.full(delta_hat.shape[0], np.nan)
     outside = np.abs(delta_hat - np.reshape(np.asarray(target, float), (-1, 1))) > tol
     out = np.zeros(delta_hat.shape[0])
     for row in range(delta_hat.shape[0]):

@@ -811,6 +811,12 @@ def register_estimator(name: str, factory: EstimatorFactory,
     BENCH_PRESETS[name] = (tuple(files), dict(overrides))
 
 
+def unregister_estimator(name: str) -> None:
+    """Take a registered estimator out again (its factory and its ``bench es`` preset)."""
+    ESTIMATORS.pop(name, None)
+    BENCH_PRESETS.pop(name, None)
+
+
 def bench_preset(name: str) -> tuple[tuple[str, ...], dict]:
     """The registered ``bench es`` preset of estimator ``name`` (files, overrides)."""
     files, overrides = BENCH_PRESETS.get(name, ((), {}))

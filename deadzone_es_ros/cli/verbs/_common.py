@@ -86,6 +86,21 @@ def raw_parameters(args: argparse.Namespace) -> dict:
     return params
 
 
+RECORDING_SUFFIXES = (".mcap", ".db3", ".zstd")   # a rosbag2 directory's storage files
+
+
+def _part_of_recording(bag_dir: str, path: str) -> bool:
+    """Whether ``path`` (resolved) is one of the recording's own files in ``bag_dir``: its
+    metadata.yaml or a storage file, or a directory of it. What a verb wrote there before (an
+    identified model, a plot, a summary) is not, and may be written again."""
+    if os.path.commonpath([bag_dir, path]) != bag_dir or path == bag_dir:
+        return False
+    if os.path.isdir(path):
+        return True
+    name = os.path.basename(path)
+    return name == "metadata.yaml" or name.endswith(RECORDING_SUFFIXES)
+
+
 def check_output(path: str | None, what: str, directory: bool = False, inputs: tuple = ()) -> None:
     """Before a run: fail with one line unless ``path`` (a file, or a ``directory``) can be
     created and written, so that no result is lost after the run; never over one of ``inputs``
@@ -97,8 +112,7 @@ def check_output(path: str | None, what: str, directory: bool = False, inputs: t
     out = os.path.realpath(path)
     for given in inputs:
         source = os.path.realpath(given)
-        inside = os.path.isdir(source) and os.path.commonpath([source, out]) == source and os.path.exists(out)
-        if out == source or inside:
+        if out == source or (os.path.isdir(source) and _part_of_recording(source, out)):
             raise CliError(f"{what} '{path}' would overwrite the input '{given}'; give another path")
 
     if not directory and os.path.isdir(path):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import sys
 
 import numpy as np
 
@@ -166,6 +167,8 @@ def run_study(config, param: str, values: list[float]) -> dict:
             rows.append({"value": value, "refused": note})
             continue
         conv = float(convergence_time(signals["delta_hat"], true, max(start, 0), config.sample_time)[0])
+        if np.isnan(conv):
+            note = ES_NEVER_STARTED
         tail = max(1, len(t) // 20)
         rows.append({"value": value, "final_delta_hat": float(signals["delta_hat"][-1]),
                      "final_cost": float(np.mean(signals["cost"][-tail:])),
@@ -207,6 +210,9 @@ def plot_study(study: dict, path: str, title: str, es_start: float | None, true_
     return path
 
 
+ES_NEVER_STARTED = "extremum seeking never started: its start_time is at or after the run's end"
+
+
 def markdown_table(study: dict) -> str:
     lines = [f"| {study['param']} | final δ̂ | final J | time to ±0.1 of δ [s] |", "|---|---|---|---|"]
     for row in study["rows"]:
@@ -214,6 +220,8 @@ def markdown_table(study: dict) -> str:
             lines.append(f"| {row['value']:g} | refused: {row['refused']} | | |")
             continue
         conv = "—" if row["time_to_0.1_s"] is None else f"{row['time_to_0.1_s']:.1f}"
+        if row["note"] == ES_NEVER_STARTED:
+            conv = "— (ES never started)"
         lines.append(f"| {row['value']:g} | {row['final_delta_hat']:.4f} | {row['final_cost']:.3g} | {conv} |")
     return "\n".join(lines) + "\n"
 
@@ -236,6 +244,10 @@ def main(args) -> int:
                        f"{study['rows'][0]['value']:g}: {refused}")
     table = markdown_table(study)
     print(table, end="", flush=True)                 # the result first: then the files
+    if any(row.get("note") == ES_NEVER_STARTED for row in study["rows"]):
+        print(f"study: extremum seeking starts at {es_start if es_start is not None else 'never'} s, after the "
+              f"run's end at {config.t_end:g} s: no row was sought (give a longer --t-end)",
+              file=sys.stderr, flush=True)
     png = os.path.join(args.out, "study.png")
     summary = {k: v for k, v in study.items() if k != "curves"}
     summary.update({"model": args.model, "estimator": config.seeker.estimator, "png": png,
