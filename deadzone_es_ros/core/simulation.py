@@ -190,7 +190,7 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
     excitation = controller.excitation
     r1 = (np.array([excitation.value(controller._k + k) for k in range(steps)], dtype=float)
           if excitation is not None else np.zeros(1))
-    schedule = None if twin else plant.dead_zone_schedule      # the twin refuses one (check_twin)
+    schedule = plant.dead_zone_schedule        # Δδ(k) from the plant's own step index on (both plants)
     dz_offset = (schedule.offsets(plant.k + np.arange(steps), plant.sample_time) if schedule is not None
                  else np.zeros(1))
     cost, window = seeker._cost, mopp._window
@@ -204,7 +204,7 @@ def run_compiled(plant: WheelPlant, controller: LqgController, seeker: ExtremumS
         plant_args = (_matrix(plant._P), _matrix(plant._S), _matrix(plant.x), _matrix(plant.sensor_f),
                       _matrix(plant.delay_buffer), np.array(plant.sensor_i, dtype=np.int64, order="C"),
                       _rows(plant.dead_zone_positive, batch), _rows(plant.dead_zone_negative, batch),
-                      plant.compiled_noise(steps), plant.has_noise)
+                      _matrix(dz_offset), schedule is not None, plant.compiled_noise(steps), plant.has_noise)
         fused = run_rows_twin
     else:
         plant_args = (_matrix(model.A), _matrix(model.B), _matrix(model.C), _matrix(model.D),

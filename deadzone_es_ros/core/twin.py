@@ -49,6 +49,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .dead_zone_schedule import parse_schedule
 from .errors import ConfigError
 from .kernels import _jit, _maximum, _minimum, controller_command, controller_update, seeker_step
 from .models import DiscreteSystem, WheelModel, _vector, physical_continuous_matrices, zero_order_hold
@@ -205,7 +206,8 @@ def twin_actuate(x, delay_buffer, sensor_i, P, S, u, dz_positive, dz_negative):
 
 
 @_jit(inline=False)
-def run_rows_twin(P, S, x, sensor_f, delay_buffer, sensor_i, dz_positive, dz_negative, noise, has_noise,
+def run_rows_twin(P, S, x, sensor_f, delay_buffer, sensor_i, dz_positive, dz_negative, dz_offset, has_schedule,
+                  noise, has_noise,
                   Ac, Bc, Cc, Dc, controller_feedthrough, K, L, M, current, kalman_input, x_hat,
                   excitation, has_excitation,
                   cosine, amplitude, gain, phase, start_step, delta_hat_min, delta_hat_max, continuous,
@@ -213,7 +215,8 @@ def run_rows_twin(P, S, x, sensor_f, delay_buffer, sensor_i, dz_positive, dz_neg
                   steps, tilt_limit, y_o,
                   theta_o, u_o, ua_o, r_o, d_o, dh_o, j_o, g_o):
     """:func:`.kernels.run_rows` with the twin as the plant: per step k, y(k), θ̂(k) = sense;
-    u(k) = command(δ(k)[, y(k)]); u_a(k) = actuate(u(k)) (x → x(k+1)); update; seeker(θ̂(k))."""
+    u(k) = command(δ(k)[, y(k)]); u_a(k) = actuate(u(k)) (x → x(k+1)); update; seeker(θ̂(k)).
+    With ``has_schedule`` step k's widths are max(δ± + dz_offset[k], 0) (:attr:`NonlinearWheelPlant.dead_zone_now`)."""
     rows = x.shape[0]
     y = np.zeros(2)
     innovation = np.zeros(Cc.shape[0])
@@ -242,7 +245,11 @@ def run_rows_twin(P, S, x, sensor_f, delay_buffer, sensor_i, dz_positive, dz_neg
             else:
                 theta = twin_sense(xr, sfr, S, 0.0, 0.0, 0.0, y)
             u = controller_command(xh, K, Cc, M, current, y, delta, r1, has_excitation, innovation)
-            u_applied = twin_actuate(xr, buf, sir, P, S, u, dzp, dzn)
+            if has_schedule:
+                u_applied = twin_actuate(xr, buf, sir, P, S, u, _maximum(dzp + dz_offset[k], 0.0),
+                                         _maximum(dzn + dz_offset[k], 0.0))
+            else:
+                u_applied = twin_actuate(xr, buf, sir, P, S, u, dzp, dzn)
             controller_update(xh, Ac, Bc, Cc, Dc, controller_feedthrough, L, current, kalman_input, y, u,
                               u_applied, delta, innovation, controller_scratch)
             _, delta_hat, cost, gradient = seeker_step(theta, cost_r, mopp_r, sf, si, cosine, a, g, phase,
@@ -316,9 +323,6 @@ def check_twin(params: Mapping[str, Any]) -> dict[str, Any]:
                 raise ConfigError(f"parameter '{name}': a non-ideality of the nonlinear twin; it needs "
                                   f"plant.model: nonlinear (the plant is {model!r})")
         return {}
-    if params.get("plant.dead_zone_schedule", ""):
-        raise ConfigError("parameter 'plant.dead_zone_schedule': not applied by the nonlinear plant yet (its "
-                          "widths are plant.dead_zone_positive / plant.dead_zone_negative); use a linear plant.model")
     for name in ("process_noise_std", "measurement_noise_std"):
         if params.get(name, 0.0):
             raise ConfigError(f"parameter '{name}': not modelled by the nonlinear plant; use its sensor and "
@@ -386,6 +390,11 @@ class NonlinearWheelPlant:
         positive, negative = float(params["plant.dead_zone_positive"]), float(params["plant.dead_zone_negative"])
         self.dead_zone_positive = positive * rows if positive >= 0 else np.broadcast_to(true_dead_zone, (batch,)) * 1.0
         self.dead_zone_negative = negative * rows if negative >= 0 else np.broadcast_to(true_dead_zone, (batch,)) * 1.0
+        # the drift of the true dead-zone (core/dead_zone_schedule.py): the same offset Δδ(k) the linear
+        # plant adds to its δ, added here to both widths (the asymmetry δ+ − δ− is kept)
+        self.dead_zone_schedule = parse_schedule(params.get("plant.dead_zone_schedule", ""))
+        self.sample_time = Ts
+        self.k = 0                 # index of the next step (the schedule's clock)
         self._x0 = np.asarray(self.model.initial_state, dtype=float)
         self.x = np.zeros((batch, 4))
         self.sensor_f = np.zeros((batch, 3))      # [gyro bias, firmware θ̂, θ̂ of the sensed step]
@@ -396,6 +405,7 @@ class NonlinearWheelPlant:
 
     def reset(self) -> None:
         self.x[:] = self._x0
+        self.k = 0
         self.sensor_f[:, 0] = self._bias0
         self.sensor_f[:, 1] = self._x0[0]          # the firmware starts from the true tilt (calibrated)
         self.sensor_f[:, 2] = self._x0[0]
@@ -420,6 +430,16 @@ class NonlinearWheelPlant:
         self._sensed = True
 
     @property
+    def dead_zone_now(self) -> tuple[np.ndarray, np.ndarray]:
+        """(δ+, δ−) the next step applies, per row: max(width + Δδ(k·Ts), 0) with the schedule's
+        offset (the linear plant's :meth:`.DeadZoneSchedule.width`), the widths themselves without one."""
+        if self.dead_zone_schedule is None:
+            return self.dead_zone_positive, self.dead_zone_negative
+        k, Ts = self.k, self.sample_time
+        return (self.dead_zone_schedule.width(self.dead_zone_positive, k, Ts),
+                self.dead_zone_schedule.width(self.dead_zone_negative, k, Ts))
+
+    @property
     def theta(self) -> np.ndarray:
         """θ̂(k) as the firmware has it (the state's θ for ``theta_source: state``)."""
         self._sense()
@@ -441,10 +461,11 @@ class NonlinearWheelPlant:
         u_applied = np.empty(self.batch)
         theta = self.sensor_f[:, 2].copy()
         y = self._y.copy()
+        positive, negative = self.dead_zone_now
         for r in range(self.batch):
             u_applied[r] = twin_actuate(self.x[r], self.delay_buffer[r], self.sensor_i[r], self._P, self._S,
-                                        float(u[r]), float(self.dead_zone_positive[r]),
-                                        float(self.dead_zone_negative[r]))
+                                        float(u[r]), float(positive[r]), float(negative[r]))
+        self.k += 1
         self._sensed = False
         return u_applied, y, theta
 
