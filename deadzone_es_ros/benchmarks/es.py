@@ -74,7 +74,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
     parser.add_argument("--cases", default="table",
                         help="comma-separated: table (the estimators above), noise-free, noise, step, ramp, "
-                             "hour (issue 20's goals for config/robust.yaml, goal beside result), or all")
+                             "hour, twin (issue 20's goals for config/robust.yaml, goal beside result; twin: "
+                             "on the nonlinear twin against its static map's minimum), or all")
 
 
 def _cell(value: float) -> str:

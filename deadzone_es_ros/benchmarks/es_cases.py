@@ -13,7 +13,9 @@ file and prints one line per setting with the goal beside the result:
   ≤ 0.1 once caught up (from 20 s after the ramp starts to 60 s after it ends);
 * ``hour`` — 1 h of ES, σ = 1e-3, δ* = 2, δ̂0 = 4: after the first entry into ±0.1, the time
   outside ±0.1 ≤ 1 %, never beyond ±0.3, no trend (the means of the two halves within 0.02);
-  the histogram of δ̂ − δ* is printed.
+  the histogram of δ̂ − δ* is printed;
+* ``twin`` — the same goals on the nonlinear twin (``config/twin.yaml``, its sensor noise on)
+  against the minimum of the twin's own static map (:mod:`.es_twin`).
 
 δ*(t) is the plant's width max(δ + Δδ(t), 0) of the schedule, sample by sample.
 """
@@ -182,8 +184,15 @@ def case_hour():
     return rows
 
 
+def case_twin():
+    """The goals on the nonlinear twin against its own static map's minimum (es_twin.py)."""
+    from .es_twin import case_twin as run_twin
+
+    return run_twin()
+
+
 CASES = {"noise-free": case_noise_free, "noise": case_noise, "step": case_step, "ramp": case_ramp,
-         "hour": case_hour}
+         "hour": case_hour, "twin": case_twin}
 #: the original estimator table (es.py) is the case "table"
 ALL = ("table", *CASES)
 
