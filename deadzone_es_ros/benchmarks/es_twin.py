@@ -75,9 +75,17 @@ def twin_static_map(offset: float = 0.0, grid=GRID, seed: int = 0, block: int | 
     J, sigma = blocks.mean(axis=1), blocks.std(axis=1, ddof=1)
     i = int(np.argmin(J))
     near = grid[J <= J[i] + 2.0 * sigma[i]]
-    return {"offset": offset, "grid": grid, "J": J, "sigma": sigma, "block": block, "path": result.extra["path"],
+    j = min(i + int(round(0.05 / max(float(np.min(np.diff(grid))), 1e-9))), grid.size - 1) if grid.size > 1 else i
+    return {"offset": offset, "above": float(J[j]), "sigma_above": float(sigma[j]), "grid": grid, "J": J, "sigma": sigma, "block": block, "path": result.extra["path"],
             "cost": result["cost"][:, begin:].mean(axis=1), "argmin": float(grid[i]), "J_min": float(J[i]),
             "sigma_min": float(sigma[i]), "near": (float(near.min()), float(near.max())), "J0": float(J[0])}
+
+
+def _widths(offset: float) -> tuple[float, float]:
+    """twin.yaml's (δ+, δ−) shifted by ``offset``."""
+    config = map_config(offset)
+    return (float(config.parameters["plant.dead_zone_positive"]) + offset,
+            float(config.parameters["plant.dead_zone_negative"]) + offset)
 
 
 def map_shift(offsets=STEPS) -> dict:
@@ -110,15 +118,9 @@ def run(config, starts):
 
 def case_twin():
     rows = []
-    print("twin (config/physical.yaml + config/twin.yaml + config/robust.yaml; twin.yaml's sensor noise on, "
-          "so the noisy goal ≤ 30 s applies; δ*_twin from the twin's own static map)")
     maps = map_shift()
     base = maps[0.0]
     target = base["argmin"]
-    for offset, m in maps.items():
-        print(f"  static map, widths {2.2 + offset:g}/{1.8 + offset:g} (Δδ {offset:+g}): argmin {m['argmin']:.2f}, "
-              f"J min {m['J_min']:.4g} ± {m['sigma_min']:.2g} (block of {m['block']} samples), "
-              f"J(0) {m['J0']:.4g}, within 2σ of J min: [{m['near'][0]:.2f}, {m['near'][1]:.2f}]")
     # starts, three seeds of the sensor noise
     for seed in SEEDS:
         config = case_config(120.0, seed)
@@ -159,19 +161,42 @@ def case_twin():
     # the long run
     config = case_config(LONG_S, 0)
     result, wall = run(config, (4.0,))
-    stats = hour_statistics(result["delta_hat"][0, config.seeker.start_step:] - target, config.sample_time)
+    error = result["delta_hat"][0, config.seeker.start_step:] - target
+    entered = bool(np.any(np.abs(error) <= TOL))
+    if entered:
+        stats = hour_statistics(error, config.sample_time)
+    else:                    # never converged: the statistics of the whole ES run instead
+        half = error.size // 2
+        edges = np.round(np.arange(-0.3, 0.3001, 0.025), 3)
+        counts, _ = np.histogram(np.clip(error, -0.3, 0.3), edges)
+        stats = {"first_s": float("nan"), "outside_percent": 100.0, "max_abs": float(np.abs(error).max()),
+                 "halves": (float(error[:half].mean()), float(error[half:].mean())),
+                 "edges": edges.tolist(), "counts": counts.tolist(),
+                 "slope_per_hour": float(np.polyfit(np.arange(error.size) * config.sample_time / 3600.0, error, 1)[0])}
     a, b = stats["halves"]
     label = f"twin.yaml, δ̂0=4, {LONG_S / 3600:g} h ({wall:.0f} s wall)"
+    first = (f"first in ±0.1 after {stats['first_s']:.1f} s" if entered else
+             f"never in ±0.1: the whole run; final δ̂ {result['delta_hat'][0, -1]:.3f}")
     rows += [
-        _row("twin", label, "outside ±0.1 ≤ 1 %",
-             f"{stats['outside_percent']:.2f} % (first in ±0.1 after {stats['first_s']:.1f} s)",
-             stats["outside_percent"] <= 1.0),
+        _row("twin", label, "outside ±0.1 ≤ 1 %", f"{stats['outside_percent']:.2f} % ({first})",
+             entered and stats["outside_percent"] <= 1.0),
         _row("twin", "", "never beyond ±0.3", f"max error {stats['max_abs']:.3f}", stats["max_abs"] <= 0.3),
         _row("twin", "", "no trend: half means within 0.02",
              f"{a:+.4f} / {b:+.4f} (slope {stats['slope_per_hour']:+.4f} per h)", abs(a - b) <= 0.02),
     ]
+    print("twin: config/physical.yaml + config/twin.yaml + config/robust.yaml, twin.yaml's sensor noise on (so the "
+          "noisy goal ≤ 30 s applies); δ*_twin = argmin of the twin's own static map (J = RMS(θ) per block of "
+          f"{base['block']} samples at fixed δ̂, mean over the last {SETTLE_FRACTION * MAP_T_END:g} of "
+          f"{MAP_T_END:g} s, seed 0; ± = the blocks' standard deviation):")
+    for offset, m in maps.items():
+        p, n = _widths(offset)
+        print(f"  widths δ+ {p:g} / δ− {n:g} (Δδ {offset:+g}): argmin {m['argmin']:.2f}, "
+              f"J min {m['J_min']:.4g} ± {m['sigma_min']:.2g}, J within 2σ of J min on [{m['near'][0]:.2f}, "
+              f"{m['near'][1]:.2f}], J(argmin + 0.05) {m['above']:.4g} ± {m['sigma_above']:.2g}")
+    print(f"  J(δ̂ = 0) = {base['J0']:.4g} ± {base['sigma'][0]:.2g}")
     total = max(sum(stats["counts"]), 1)
-    print("twin: histogram of δ̂ − δ*_twin after the first convergence (bin: lower edge, share of time):")
+    print(f"twin: histogram of δ̂ − δ*_twin {'after the first convergence' if entered else 'over the whole run'} "
+          "(bin: lower edge, clipped to ±0.3; share of time):")
     for edge, count in zip(stats["edges"], stats["counts"]):
         if count:
             print(f"  {edge:+.3f}  {100 * count / total:6.2f} %  " + "#" * int(round(60 * count / total)))
