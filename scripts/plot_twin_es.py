@@ -7,8 +7,8 @@ docs/twin_es.png, from the offline simulator.
    (plant.dead_zone_schedule), with the argmin δ*_twin of each (es_twin.twin_static_map);
 2. δ̂(t) of config/robust.yaml's edge seeker on the twin from δ̂0 = 0, 1, 3, 4 (seed 0), the band
    ±0.1 around δ*_twin;
-3. J of the seeker's own blocks along one of those runs is what it decides on: the block spread
-   at the minimum is printed.
+and prints J ± the blocks' spread at a few δ̂ with twin.yaml's sensors and with ideal sensors (the
+actuator's non-idealities kept), to tell sensor noise from the loop's own irregular motion.
 
     .venv/bin/python scripts/plot_twin_es.py [OUT_DIR]      (default docs/)
 """
@@ -24,7 +24,12 @@ HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, HERE)
 
 from deadzone_es_ros.benchmarks.es_cases import STARTS  # noqa: E402
-from deadzone_es_ros.benchmarks.es_twin import case_config, map_shift, run  # noqa: E402
+from deadzone_es_ros.benchmarks.es_twin import case_config, map_shift, run, twin_static_map  # noqa: E402
+
+#: twin.yaml's sensors made ideal (the actuator's non-idealities kept): is the spread of J sensor noise?
+IDEAL_SENSORS = {"plant.gyro_noise_density": 0.0, "plant.gyro_bias": 0.0, "plant.gyro_bias_walk": 0.0,
+                 "plant.accel_noise_std": 0.0, "plant.encoder_counts": 0, "plant.theta_source": "state"}
+POINTS = np.array([0.0, 0.5, 1.0, 1.5, 1.9, 1.95, 2.0, 2.1, 3.0])
 
 
 def main() -> int:
@@ -35,6 +40,12 @@ def main() -> int:
     import matplotlib.pyplot as plt
 
     maps = map_shift()
+    full = twin_static_map(0.0, POINTS)
+    ideal = twin_static_map(0.0, POINTS, **IDEAL_SENSORS)
+    print("| δ̂ | J ± σ (twin.yaml) | J ± σ (twin.yaml, ideal sensors) |")
+    print("|---|---|---|")
+    for i, x in enumerate(POINTS):
+        print(f"| {x:.2f} | {full['J'][i]:.4f} ± {full['sigma'][i]:.2g} | {ideal['J'][i]:.4f} ± {ideal['sigma'][i]:.2g} |")
     target = maps[0.0]["argmin"]
     config = case_config(120.0, 0)
     result, wall = run(config, STARTS)

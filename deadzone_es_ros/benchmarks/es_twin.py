@@ -58,15 +58,16 @@ def block_rms(theta: np.ndarray, begin: int, block: int) -> np.ndarray:
 
 
 def twin_static_map(offset: float = 0.0, grid=GRID, seed: int = 0, block: int | None = None,
-                    t_end: float = MAP_T_END) -> dict:
+                    t_end: float = MAP_T_END, **overrides) -> dict:
     """The twin's static map J(δ̂) at fixed δ̂ (twin.yaml, ES off) and its minimum.
 
     Returns grid, J (mean block RMS(θ)), sigma (std of the blocks), cost (the seeker's cost signal's
     tail mean: docs/twin.md's map), and argmin / J_min / sigma_min / the δ̂ range whose J is within
-    2σ_min of J_min (the points one block cannot tell from the minimum)."""
+    2σ_min of J_min (the points one block cannot tell from the minimum). ``overrides``: parameters set
+    over twin.yaml (e.g. ideal sensors)."""
     from ..core.simulation import simulate_batch
 
-    config = map_config(offset, seed, t_end)
+    config = map_config(offset, seed, t_end, **overrides)
     block = int(block or config.parameters["extremum_seeker.cost_window"])
     grid = np.asarray(grid, float)
     result = simulate_batch(config, delta_hat_initial=grid)
@@ -180,9 +181,9 @@ def case_twin():
     rows += [
         _row("twin", label, "outside ±0.1 ≤ 1 %", f"{stats['outside_percent']:.2f} % ({first})",
              entered and stats["outside_percent"] <= 1.0),
-        _row("twin", "", "never beyond ±0.3", f"max error {stats['max_abs']:.3f}", stats["max_abs"] <= 0.3),
-        _row("twin", "", "no trend: half means within 0.02",
-             f"{a:+.4f} / {b:+.4f} (slope {stats['slope_per_hour']:+.4f} per h)", abs(a - b) <= 0.02),
+        _row("twin", "", "never beyond ±0.3", f"max error {stats['max_abs']:.3f}", entered and stats["max_abs"] <= 0.3),
+        _row("twin", "", "no trend: half means within 0.02",     # after a convergence: vacuous without one
+             f"{a:+.4f} / {b:+.4f} (slope {stats['slope_per_hour']:+.4f} per h)", entered and abs(a - b) <= 0.02),
     ]
     print("twin: config/physical.yaml + config/twin.yaml + config/robust.yaml, twin.yaml's sensor noise on (so the "
           "noisy goal ≤ 30 s applies); δ*_twin = argmin of the twin's own static map (J = RMS(θ) per block of "

@@ -88,7 +88,8 @@ PARAMETERS: list[ParameterSpec] = [
                   0.0, 100.0, nodes=_PLANT),
     ParameterSpec("seed", "integer", 0, "seed of the plant's noise", 0, 2**31 - 1, nodes=_PLANT),
     ParameterSpec("plant.dead_zone_schedule", "string", "",
-                  "drift of the true dead-zone: offset added to true_dead_zone, items separated by ';': "
+                  "drift of the true dead-zone: offset added to true_dead_zone (nonlinear twin: to both "
+                  "plant.dead_zone_positive/negative), items separated by ';': "
                   "'step T D' (jump by D at T s), 'ramp T0 T1 R' (R per s from T0 to T1 s), "
                   "'random T0 T1 N D SEED' (N seeded steps of +-D in [T0, T1)); '' = none (the thesis)",
                   nodes=_PLANT),

@@ -21,7 +21,9 @@ period (ZOH, as the robot's motor driver does).
 **Non-idealities**, each off by default (a plain ``nonlinear`` run has none):
 
 * asymmetric dead-zone D(u) = u − min(max(u, −δ−), δ+) (eq 2.1 with δ+ ≠ δ−;
-  ``plant.dead_zone_positive``/``_negative``, −1 = ``true_dead_zone``);
+  ``plant.dead_zone_positive``/``_negative``, −1 = ``true_dead_zone``); with
+  ``plant.dead_zone_schedule`` both widths drift by the linear plant's offset,
+  δ±(k) = max(δ± + Δδ(k·Ts), 0) (:mod:`.dead_zone_schedule`, the same float operations);
 * wheel friction τ_f = c_v φ̇ + τ_c tanh(φ̇/ω_ε) (viscous beyond Table 4.1's c; Coulomb,
   regularised over ω_ε so that a fixed-step integrator stays stable);
 * an input transport delay of whole samples: u_a(k) = D(sat(u(k − d)));
