@@ -39,6 +39,14 @@ def main() -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from deadzone_es_ros.core.simulation import build_loop, run_loop
+
+    probe = case_config(1.0)
+    plant, controller, seeker = build_loop(probe, len(STARTS), delta_hat_initial=np.asarray(STARTS))
+    run_loop(plant, controller, seeker, probe.seeker.start_step + 1)
+    print(f"the edge seeker's hold period P on the twin (auto_tune, δ̂0 = {', '.join(f'{s:g}' for s in STARTS)}): "
+          f"{', '.join(str(int(p)) for p in seeker.estimator.period)} samples (the cost window N = "
+          f"{probe.parameters['extremum_seeker.cost_window']} is the fallback: no clear period in θ)")
     maps = map_shift()
     full = twin_static_map(0.0, POINTS)
     ideal = twin_static_map(0.0, POINTS, **IDEAL_SENSORS)
