@@ -34,6 +34,7 @@ POINTS = np.array([0.0, 0.5, 1.0, 1.5, 1.9, 1.95, 2.0, 2.1, 3.0])
 
 def main() -> int:
     out = sys.argv[1] if len(sys.argv) > 1 else os.path.join(HERE, "docs")
+    os.makedirs(out, exist_ok=True)
     import matplotlib
 
     matplotlib.use("Agg")
