@@ -7,12 +7,12 @@ minimum where :func:`twin_static_map` finds it, δ*_twin. So every goal here is 
 
 * δ*_twin = argmin of J(δ̂) at fixed δ̂ (ES off), J the ``edge`` estimator's own measure: RMS(θ)
   over blocks of the seeker's hold length (its P falls back to the cost window N = 180 samples on
-  the twin: θ there has no clear period), averaged over the last ``settle_fraction`` of the run;
+  the twin: θ there has no clear period), averaged over the last ``SETTLE_FRACTION`` of the run;
   the noise of J is the standard deviation of those blocks at δ*_twin (what one block of the
   seeker sees);
 * with ``plant.dead_zone_schedule``, the map of the shifted widths (δ± + Δδ): a step's new
   minimum is the argmin of that map; a ramp's target is δ*_twin + Δδ(t), the map moving with
-  the widths (checked by :func:`map_shift`, printed beside the step rows).
+  the widths (:func:`map_shift`; the argmins are printed after the table).
 
 The settings of the goals are those of ``es_cases`` (robust.yaml's edge estimator on top of
 physical.yaml + twin.yaml). The edge estimator runs on the step objects (the compiled kernels
