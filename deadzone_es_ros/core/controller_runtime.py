@@ -20,6 +20,7 @@ from typing import Callable
 
 import numpy as np
 
+from .command_stamp import NO_MEASUREMENT
 from .config import ExperimentConfig
 from .lqg import LqgController
 from .summary import Histogram
@@ -40,6 +41,9 @@ class ControllerRuntime:
         self.k = 0                       # index of the next u to publish
         self.u_last = np.zeros(1)        # the u command fed to the filter's update
         self.delta_latest: np.ndarray | None = None    # last valid δ
+        # real time: the stamp of the measurement the u being published answers (the node's
+        # /u_stamped; NO_MEASUREMENT for u(0), core.command_stamp)
+        self.answers_ns = NO_MEASUREMENT
         self.backlog_skipped = 0         # real time: measurements taken in a catch-up and not answered
         # real time: measurement received (its reader's stamp) → u published, 1 µs bins to 100 ms
         self.answer_us = Histogram(width=1.0, bins=100_000)
@@ -121,8 +125,10 @@ class RealtimeController(ControllerRuntime):
 
     def measurement(self, y, u_applied: float, stamp_ns: int, received_ns: int | None) -> None:
         """Update x̂; answer (unless taken in a catch-up); ``stamp_ns``: the plant's stamp (system
-        clock), ``received_ns``: when this process received it (system clock, or None)."""
+        clock; the answer carries it back, :attr:`answers_ns`), ``received_ns``: when this
+        process received it (system clock, or None)."""
         self.update(y, u_applied)
+        self.answers_ns = stamp_ns       # after a catch-up: the newest measurement taken
         if self._catching_up:
             self.backlog_skipped += 1
             return

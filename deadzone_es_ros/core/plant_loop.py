@@ -12,6 +12,11 @@ its topics. Tests drive it with a fake driver, fake outputs and an injected cloc
   default: :class:`~.fallback.FallbackStabiliser`, the LQG of §4.3 without compensation, whose
   filter follows every real-time tick, predict-only on a tick the driver failed), else u = 0
   (motor off; before the first u, and with ``plant.on_command_loss: motor_off``);
+* stamped commands — real time: a u on ``/u_stamped`` carries the stamp of the measurement it
+  answers; it is fresh only if that is the last measurement sent, an answer to an older one is
+  applied but its tick is a late control (:mod:`~.command_stamp`); plain ``/u`` (an older
+  controller, a user's own) is fresh when it arrived after the last measurement, and is ignored
+  while stamped commands arrive;
 * late-control rate — real time: the fraction of ticks without a fresh u over the last
   ``plant.late_window`` s (:class:`~.late_rate.LateControlRate`): a warning when it reaches
   ``plant.late_warn_fraction``, a line when it is back at ``plant.late_recover_fraction``;
@@ -43,6 +48,7 @@ import threading
 import time
 from typing import Callable, Protocol
 
+from .command_stamp import FRESH, STALE, AnswerStamps
 from .config import ExperimentConfig
 from .driver import DriverError, DriverSample, PlantDriver
 from .fallback import FallbackStabiliser
@@ -113,6 +119,9 @@ class PlantLoop:
         self.fallback_takeovers = 0
         self.fallback_ticks = 0
         self.late_warnings = 0
+        self.stale_answers = 0     # real time: stamped u answering an older measurement than the last sent
+        self.unmatched_answers = 0     # ... a measurement this plant never sent
+        self.plain_u_ignored = 0   # ... plain /u while stamped commands arrive (the same u twice)
         self.k = 0                 # samples published
         self.running = False
         # the command and what on_u shares with the real-time loop thread (under lock)
@@ -220,9 +229,11 @@ class PlantLoop:
         seconds = rate.window * self.sample_time
         if event == "behind":
             self.late_warnings += 1
+            stale = (f"; {self.stale_answers} u answered an older measurement than the last (/u_stamped)"
+                     if self.stale_answers else "")
             self.log("warning", f"falling behind: {rate.late_in_window} of the last {rate.window} ticks "
                                 f"({seconds:g} s) had no fresh u (late controls: the last u applied again); "
-                                f"{self.late_controls} in all")
+                                f"{self.late_controls} in all{stale}")
         else:
             self.log("info", f"caught up: {rate.late_in_window} late controls in the last {rate.window} ticks "
                              f"({seconds:g} s); {self.late_controls} in all")
@@ -317,6 +328,8 @@ class PlantLoop:
         |Δt − Ts| of /measurement."""
         return {"on_command_loss": self.on_command_loss, "fallback_takeovers": self.fallback_takeovers,
                 "fallback_ticks": self.fallback_ticks, "late_warnings": self.late_warnings,
+                "stale_answers": self.stale_answers, "unmatched_answers": self.unmatched_answers,
+                "plain_u_ignored": self.plain_u_ignored,
                 "control_latency_us": self.latencies_us.distribution(),
                 "tick_lateness_us": self.lateness_us.distribution(),
                 "send_period_jitter_us": self.send_jitter_us.distribution(),
@@ -397,24 +410,27 @@ class RealtimePacing:
         self.take_commands: Callable[[], int] = lambda: 0
         self.between_steps: Callable[[], None] = lambda: None     # GC safe point, in the node
         self._u_seen = False
+        self.stamps = AnswerStamps(live_s=max(loop.command_timeout, 0.1))   # the input gate's liveness
         self.stop_event = threading.Event()
         loop.arm_realtime()
 
     def command(self, u: float | None, arrived_ns: int | None = None) -> None:
-        """A valid u (None: rejected, the last valid u stays) that reached this process at
-        ``arrived_ns`` (CLOCK_MONOTONIC): the control latency and the watchdog count from there."""
-        if u is None:
-            return
+        """A plain /u (None: rejected, the last valid u stays) that reached this process at
+        ``arrived_ns`` (CLOCK_MONOTONIC): the control latency and the watchdog count from there.
+        It carries no stamp: fresh if it arrived after the last measurement was sent. Ignored
+        while stamped commands arrive (:meth:`command_stamped`: the same u, sent twice)."""
         loop = self.loop
         if arrived_ns is None:
             arrived_ns = self.clock_ns()
-        if not self._u_seen:
-            self._u_seen = True
-            loop.log("info", "first u received: the loop is closed")
-        loop.u_ever = True
         with loop.lock:
-            loop.u_last = u
-            loop.last_u_s = arrived_ns / 1e9
+            if self.stamps.follows_stamped(arrived_ns):
+                loop.plain_u_ignored += 1
+                return
+        if u is None:
+            return
+        self._closed()
+        with loop.lock:
+            self._take(u, arrived_ns)
             published = loop.last_publish_ns
             # fresh: the answer to the last measurement (it arrived after that was sent)
             if published is not None and arrived_ns >= published and not loop.u_fresh and loop.running:
@@ -422,6 +438,52 @@ class RealtimePacing:
                 loop.u_fresh = True
             elif published is None:
                 loop.u_fresh = True
+
+    def command_stamped(self, u: float | None, stamp_ns: int, arrived_ns: int | None = None) -> None:
+        """A /u_stamped command (None: rejected, the last valid u stays): u answering the
+        measurement stamped ``stamp_ns``, reached this process at ``arrived_ns`` (CLOCK_MONOTONIC).
+        Fresh only if it answers the last measurement sent; an answer to an older one is applied
+        but the tick counts a late control (:class:`~.command_stamp.AnswerStamps`). The control
+        latency counts from the measurement it answers."""
+        loop = self.loop
+        if arrived_ns is None:
+            arrived_ns = self.clock_ns()
+        with loop.lock:
+            first = not self.stamps.stamped_seen
+            self.stamps.stamped_arrived(arrived_ns)
+        if first:
+            loop.log("info", "stamped commands (/u_stamped) arrive: lateness counts from the measurement "
+                             "each answers; plain /u is ignored while they do")
+        if u is None:
+            return
+        self._closed()
+        with loop.lock:
+            self._take(u, arrived_ns)
+            verdict, sent_ns = self.stamps.judge(stamp_ns)
+            if sent_ns is not None and loop.running and (verdict != FRESH or not loop.u_fresh):
+                loop.latencies_us.add((arrived_ns - sent_ns) / 1e3)
+            if verdict == FRESH:
+                loop.u_fresh = True
+            elif verdict == STALE:
+                loop.stale_answers += 1
+            else:
+                loop.unmatched_answers += 1
+        if verdict not in (FRESH, STALE) and loop.unmatched_answers == 1:
+            loop.log("warning", "/u_stamped answers a measurement this plant never sent (stamped after its "
+                                "last one): is the controller following another plant? Applied, counted late")
+
+    def _closed(self) -> None:
+        """A valid u came: the controller is (or has been) in charge."""
+        if not self._u_seen:
+            self._u_seen = True
+            self.loop.log("info", "first u received: the loop is closed")
+        self.loop.u_ever = True
+
+    def _take(self, u: float, arrived_ns: int) -> None:
+        """(under the loop's lock) u is the command to apply; the watchdog counts from its arrival."""
+        loop = self.loop
+        loop.u_last = u
+        loop.last_u_s = arrived_ns / 1e9
 
     def start(self) -> None:
         self.loop.running = True
@@ -481,11 +543,13 @@ class RealtimePacing:
             return
         k, sample = stepped
         sent_ns = self.clock_ns()
+        stamp_ns = tick.deadline_ns + self._wall_offset_ns
         with loop.lock:
             previous, loop.last_publish_ns = loop.last_publish_ns, sent_ns
+            self.stamps.sent(stamp_ns, sent_ns)
         outputs = loop.outputs
         # the controller answers the measurement: first; stamped with the deadline in ROS time
-        outputs.publish_measurement(sample.y, loop.applied_input(sample, u), tick.deadline_ns + self._wall_offset_ns)
+        outputs.publish_measurement(sample.y, loop.applied_input(sample, u), stamp_ns)
         outputs.publish_theta(sample.theta)
         loop.follow(sample, u)
         loop.lateness_us.add(tick.late_ns / 1e3)

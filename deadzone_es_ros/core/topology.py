@@ -59,6 +59,7 @@ class Topic:
     label: str | None = None           # dashboard label
     plant_output: bool = False         # what the plant publishes (replay --plant-outputs-only)
     lockstep_only: bool = False
+    realtime_only: bool = False        # carried in real time only (lockstep has no lateness to tell)
     per_step_extra: int = 0            # lockstep: messages beyond one per step (u(N), δ(N))
     run_series: bool = True            # one of the loop's signals that summaries, plots and series.csv show
     panel: bool = False                # a panel of its own in the run plots, below Fig 4.5's four (label)
@@ -82,6 +83,12 @@ TOPICS: tuple[Topic, ...] = (
           series="theta", label="θ [rad]", plant_output=True),
     Topic("/u", "std_msgs/msg/Float64", "controller", ("plant",), "motor current command u(k) [A]",
           series="u", label="u [A]", per_step_extra=1),
+    # Real time only: the same u(k) with the stamp of the /measurement it answers (effort[0] = u,
+    # header.stamp copied from that measurement; 0 for u(0)), published just before /u, so the
+    # plant can tell an answer to an older measurement from a fresh one (core/command_stamp.py).
+    # /u stays as it was for today's users; lockstep (one step per u) needs no stamp.
+    Topic("/u_stamped", "sensor_msgs/msg/JointState", "controller", ("plant",),
+          "u(k) [A] in effort[0], stamped with the /measurement it answers (real time)", realtime_only=True),
     Topic("/excitation", "std_msgs/msg/Float64", "controller", (),
           "identification excitation r1(k) added to u(k) before the dead-zone inverse [A]", series="excitation",
           per_step_extra=1, run_series=False),
@@ -138,7 +145,7 @@ def resolve(name: str, namespace: str = "/") -> str:
 
 def topics_for(mode: str) -> tuple[Topic, ...]:
     """The topics a graph in ``mode`` carries."""
-    return tuple(t for t in TOPICS if mode == "lockstep" or not t.lockstep_only)
+    return tuple(t for t in TOPICS if not (t.lockstep_only if mode != "lockstep" else t.realtime_only))
 
 
 def published_by(node: str) -> tuple[Topic, ...]:

@@ -29,7 +29,8 @@ from ..parameters import declare_node_parameters
 from ..executor import take_queued
 from ..qos import topic_qos
 
-_MEASUREMENT, _DELTA, _U, _EXCITATION = (BY_NAME[t] for t in ("/measurement", "/delta", "/u", "/excitation"))
+_MEASUREMENT, _DELTA, _U, _U_STAMPED, _EXCITATION = (BY_NAME[t] for t in ("/measurement", "/delta", "/u", "/u_stamped",
+                                                                          "/excitation"))
 
 
 class ControllerNode(Node):
@@ -59,6 +60,12 @@ class ControllerNode(Node):
         # publications made, per topic, counted as each publish() returns (see the plant)
         self.published = {_U.name: 0, _EXCITATION.name: 0}
         self.pub_u = create_publisher(self, intra_process, Float64, _U, topic_qos(_U.name))
+        # real time: u with the stamp of the measurement it answers, before /u (core.command_stamp)
+        self.pub_u_stamped = (None if pacing.lockstep else
+                              create_publisher(self, intra_process, JointState, _U_STAMPED, topic_qos(_U_STAMPED.name)))
+        if self.pub_u_stamped is not None:
+            self.published[_U_STAMPED.name] = 0
+            self._u_stamped = JointState(name=["u"])
         # r¹(k) the controller added to u(k) (0 with excitation.kind: none), for identification.
         self.pub_excitation = create_publisher(self, intra_process, Float64, _EXCITATION,
                                                topic_qos(_EXCITATION.name))
@@ -76,10 +83,11 @@ class ControllerNode(Node):
 
     def start(self, executor):
         params = self.config.parameters
-        wait_until_matched(self, executor, [(self.pub_u, readers(_U, observers=params["observers"])),
-                                            (self.pub_excitation,
-                                             readers(_EXCITATION, observers=params["observers"]))],
-                           params["match_timeout"],
+        pubs = [(self.pub_u, readers(_U, observers=params["observers"])),
+                (self.pub_excitation, readers(_EXCITATION, observers=params["observers"]))]
+        if self.pub_u_stamped is not None:     # the observers only: a plant of its own may read /u alone
+            pubs.append((self.pub_u_stamped, readers(_U_STAMPED, nodes=(), observers=params["observers"])))
+        wait_until_matched(self, executor, pubs, params["match_timeout"],
                            peers=(lockstep_peers(self, [(self.pub_u, _U.subscribers),
                                                         (self.pub_excitation, _EXCITATION.subscribers)])
                                   if self.runtime.lockstep else None))
@@ -107,6 +115,12 @@ class ControllerNode(Node):
 
     def _publish(self, u: float, excitation: float) -> None:
         published = self.published
+        if self.pub_u_stamped is not None:           # real time: the stamped u first, then the same u on /u
+            stamped = self._u_stamped
+            stamped.header.stamp.sec, stamped.header.stamp.nanosec = divmod(self.runtime.answers_ns, 1_000_000_000)
+            stamped.effort = [u]
+            self.pub_u_stamped.publish(stamped)
+            published[_U_STAMPED.name] += 1
         self.pub_u.publish(Float64(data=u))          # first: the plant waits for it
         published[_U.name] += 1
         self.pub_excitation.publish(Float64(data=excitation))

@@ -13,13 +13,15 @@ valid u (a step without a new u counts as a late control); the watchdog, the sta
 saturation are the loop's.
 
 Publishes /measurement (JointState: name = the driver's output_names + ["u_applied"]) and
-/theta, subscribes /u. Stops after ``simulation.t_end`` and idles; exits with status 3 when
+/theta, subscribes /u, and in real time /u_stamped (the same u stamped with the measurement it
+answers: followed while it arrives, so lateness counts from the stamp; plain /u otherwise). Stops after ``simulation.t_end`` and idles; exits with status 3 when
 |θ| exceeds ``tilt_limit``.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 import threading
 import time
@@ -42,7 +44,8 @@ from ..parameters import declare_node_parameters
 from ..qos import command_reader_qos, topic_qos
 from ..realtime import GcSafePoint, PeriodicSchedule, configure_node_realtime, set_timer_slack
 
-_MEASUREMENT, _THETA, _CLOCK, _U = (BY_NAME[t] for t in ("/measurement", "/theta", "/clock", "/u"))
+_MEASUREMENT, _THETA, _CLOCK, _U, _U_STAMPED = (BY_NAME[t] for t in ("/measurement", "/theta", "/clock", "/u",
+                                                                    "/u_stamped"))
 
 
 class PlantNode(Node):
@@ -95,8 +98,20 @@ class PlantNode(Node):
         callback = self._on_u_taken if pacing.takes_commands else self.on_u
         self.sub_u = self.u_gate.subscription = create_subscription(self, intra_process, Float64, _U, callback,
                                                                     command_reader_qos(_U.name, self.mode))
+        # Real time: /u_stamped, the same u with the stamp of the measurement it answers (the
+        # pacing decides: core.command_stamp); the same gate, guard and reader QoS as /u.
+        self.sub_u_stamped = None
+        if pacing.takes_commands:
+            self.u_stamped_seq = SequenceCheck(self, _U_STAMPED.name)
+            self.u_stamped_guard = NanGuard(self, _U_STAMPED.name, "applying the last valid u instead")
+            self.u_stamped_gate = InputGate(self, _U_STAMPED.name, False, "plain /u, else the watchdog",
+                                            live_s=max(loop.command_timeout, 0.1))
+            callback = self._on_u_stamped_taken
+            self.sub_u_stamped = self.u_stamped_gate.subscription = create_subscription(
+                self, intra_process, JointState, _U_STAMPED, callback, command_reader_qos(_U_STAMPED.name, self.mode))
         if taken:
             self.sub_u.taken_by_owner = True      # LeanExecutor: not in its wait set
+            self.sub_u_stamped.taken_by_owner = True
             pacing.take_commands = self._take_commands
 
     @property
@@ -137,7 +152,8 @@ class PlantNode(Node):
                   "refused_u": self.u_gate.refused, "published": dict(self.published),
                   "driver": self.config.parameters["plant.driver"]}
         if self.pacing.takes_commands:
-            report.update(self.realtime_report())
+            report.update(self.realtime_report(), rejected_u_stamped=self.u_stamped_guard.rejected,
+                          refused_u_stamped=self.u_stamped_gate.refused)
         return report
 
     def realtime_report(self) -> dict:
@@ -204,13 +220,33 @@ class PlantNode(Node):
     def _take_commands(self) -> int:
         """Real time, loop thread, just before a tick applies u: handle every u that has arrived
         since the last tick, in arrival order (the newest is applied). Returns how many."""
-        return take_queued(self.sub_u)
+        return take_queued(self.sub_u_stamped) + take_queued(self.sub_u)     # stamped first: /u repeats it
 
     def _on_u_taken(self, msg: Float64, info):
         """Real time: on_u one caller at a time (the loop thread, and an executor other than the
         lean one, which takes /u too)."""
         with self._take_lock:
             self.on_u(msg, info)
+
+    def _on_u_stamped_taken(self, msg: JointState, info):
+        with self._take_lock:
+            self.on_u_stamped(msg, info)
+
+    def on_u_stamped(self, msg: JointState, info):
+        """Real time: u = effort[0], answering the measurement stamped header.stamp."""
+        effort = list(msg.effort)
+        value = effort[0] if len(effort) == 1 else math.nan     # any other shape: rejected as invalid
+        if not self.u_stamped_gate.admit(info, value):
+            return
+        self.u_stamped_seq(info)
+        received = info.get("received_timestamp") if info else None
+        arrived_ns = received - self._wall_offset_ns if received else None
+        stamp = msg.header.stamp
+        try:
+            self.pacing.command_stamped(value if self.u_stamped_guard.accept(value) else None,
+                                        stamp.sec * 1_000_000_000 + stamp.nanosec, arrived_ns)
+        except TiltStop as exc:
+            raise NodeExit(TILT_EXIT_STATUS, str(exc)) from None
 
     def on_u(self, msg: Float64, info):       # two required arguments: rclpy passes MessageInfo
         if not self.u_gate.admit(info, msg.data):    # another publisher's u: refused, never applied
