@@ -96,6 +96,7 @@ class Observer:
         self.times: dict[str, list[float]] = {topic.name: [] for topic in topics}
         self.values: dict[str, list[float]] = {topic.series: [] for topic in topics if topic.series}
         self.stamps: list[int] = []
+        self.answer_stamps: list[int] = []           # /u_stamped (real time): the measurement each u answers
         self.sequences = {topic.name: SequenceTracker() for topic in topics}
         self.last_clock_s = None
         self.sim_receipts: dict[str, list] = {}      # topic -> [n, first sim s, last sim s]
@@ -105,8 +106,9 @@ class Observer:
                 callback = self._on_clock
             elif topic.series:
                 callback = self._callback(topic.name, self.values[topic.series], cdr_float64)
-            else:                                    # /measurement: keep its header stamp
-                callback = self._callback(topic.name, self.stamps, clock_stamp_ns)
+            else:                                    # /measurement, /u_stamped: keep the header stamp
+                callback = self._callback(topic.name, self.answer_stamps if topic.name == "/u_stamped" else
+                                          self.stamps, clock_stamp_ns)
             # Deep reader history: a busy test process never drops a sample of a fast lockstep run.
             self.subscriptions[topic.name] = self.node.create_subscription(
                 message_class(topic.type), self.resolved[topic.name], callback, topic_qos(topic.name, depth=qos_depth),
