@@ -33,5 +33,12 @@ def test_realtime_graph_closes_the_loop_and_publishes_every_topic(graph):
     # closed loop: the controller answers the measurements with a varying u, the seeker answers θ
     assert np.ptp(seen.series("u")) > 0 and np.ptp(seen.series("theta")) > 0
     assert np.ptp(seen.series("cost")) > 0                                # ES on from 0 s: J is computed
+    # the stamped command (issue 21.8): every u also on /u_stamped, stamped with a measurement the
+    # plant sent (or 0 for u(0)); the plant follows it and ignores the plain copies
+    assert seen.counts["/u_stamped"] >= STEPS
+    answered = set(result.observed.answer_stamps_ns.tolist()) - {0}
+    assert answered and answered <= set(seen.measurement_stamps_ns.tolist())
+    assert "stamped commands (/u_stamped) arrive" in result.logs["plant"]
+    assert result.reports["plant"]["plain_u_ignored"] >= STEPS
     assert "realtime statistics" in result.logs["plant"]
     assert "Traceback" not in "".join(result.logs.values())

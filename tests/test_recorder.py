@@ -19,7 +19,7 @@ import yaml
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 rclpy = pytest.importorskip("rclpy")
 
-from deadzone_es_ros.core.topology import TOPICS  # noqa: E402
+from deadzone_es_ros.core.topology import topics_for  # noqa: E402
 from deadzone_es_ros.io.bag import BagError, BagReader, read_float_series  # noqa: E402
 from deadzone_es_ros.io.parameter_files import load_config  # noqa: E402
 
@@ -30,8 +30,9 @@ pytestmark = pytest.mark.graph          # every test here starts ROS nodes
 BIN = os.path.dirname(sys.executable)
 GRAPH_DOMAIN, SIGNAL_DOMAIN, KILL_DOMAIN, LIVE_DOMAIN = (ros_domain(k) for k in (22, 25, 26, 28))
 T_END = 5.0
-#: topic -> type of every graph topic: what the recorder records by default.
-GRAPH_TOPICS = {topic.name: topic.type for topic in TOPICS}
+#: topic -> type of every topic of a lockstep graph: what the recorder records of it by default
+#: (/u_stamped is real time only: nobody publishes it in lockstep, so no bag topic is created).
+GRAPH_TOPICS = {topic.name: topic.type for topic in topics_for("lockstep")}
 #: Generous deadline for anything a loaded machine may be slow at (seconds).
 DEADLINE_S = 120.0
 

@@ -538,7 +538,8 @@ class Graph:
             killed = self._children.stop(grace_s, last=("recorder",))   # even if a signal interrupted the drain
         if self.observer:
             self.observer.drain(timeout_s=2.0)
-        observed = self.observer.snapshot() if self.observer else Observation({}, {}, {}, np.zeros(0, np.int64), {}, None)
+        no_stamps = np.zeros(0, np.int64)
+        observed = self.observer.snapshot() if self.observer else Observation({}, {}, {}, no_stamps, no_stamps, {}, None)
         if self.observer:
             self.observer.close()
         wall = time.monotonic() - self._started_at if self._started_at else 0.0

@@ -27,6 +27,7 @@ class Observation:
     receive_times: dict[str, np.ndarray]         # monotonic seconds per message
     values: dict[str, np.ndarray]                # series name -> values in arrival order
     measurement_stamps_ns: np.ndarray            # header.stamp [ns] of each /measurement
+    answer_stamps_ns: np.ndarray                 # header.stamp [ns] of each /u_stamped (real time)
     sequence_gaps: dict[str, int]
     last_clock_s: float | None
     sim_receipts: dict[str, tuple[int, float, float]] = field(default_factory=dict)
@@ -213,6 +214,7 @@ class Observer:
                 receive_times={t: np.asarray(v, dtype=float) for t, v in self.times.items()},
                 values={n: np.asarray(v, dtype=float) for n, v in self.values.items()},
                 measurement_stamps_ns=np.asarray(self.stamps, dtype=np.int64),
+                answer_stamps_ns=np.asarray(self.answer_stamps, dtype=np.int64),
                 sequence_gaps={t: q.gaps for t, q in self.sequences.items()}, last_clock_s=self.last_clock_s,
                 sim_receipts={t: tuple(v) for t, v in self.sim_receipts.items()})
 
