@@ -19,7 +19,7 @@ import yaml
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 rclpy = pytest.importorskip("rclpy")
 
-from deadzone_es_ros.core.topology import topics_for  # noqa: E402
+from deadzone_es_ros.core.topology import TOPICS, topics_for  # noqa: E402
 from deadzone_es_ros.io.bag import BagError, BagReader, read_float_series  # noqa: E402
 from deadzone_es_ros.io.parameter_files import load_config  # noqa: E402
 
@@ -133,12 +133,14 @@ def test_lockstep_metadata_yaml_agrees_with_the_file_and_run_metadata_is_present
     assert info["starting_time"]["nanoseconds_since_epoch"] == stats.message_start_time == 0
     assert info["duration"]["nanoseconds"] == stats.message_end_time - stats.message_start_time
     by_topic = {e["topic_metadata"]["name"]: e for e in info["topics_with_message_count"]}
-    assert set(by_topic) == set(GRAPH_TOPICS)
+    # every topic the recorder records (the table's), the real-time-only /u_stamped with none
+    assert set(by_topic) == {topic.name for topic in TOPICS}
+    assert by_topic["/u_stamped"]["message_count"] == 0
     for channel in summary.channels.values():
         entry = by_topic[channel.topic]
-        assert entry["message_count"] == stats.channel_message_counts[channel.id]
-        assert entry["message_count"] == result.observed.counts[channel.topic]
-        assert entry["topic_metadata"]["type"] == GRAPH_TOPICS[channel.topic]
+        assert entry["message_count"] == stats.channel_message_counts.get(channel.id, 0)
+        assert entry["message_count"] == result.observed.counts.get(channel.topic, 0)
+        assert entry["topic_metadata"]["type"] == {t.name: t.type for t in TOPICS}[channel.topic]
         offered = entry["topic_metadata"]["offered_qos_profiles"]
         assert offered == yaml.safe_load(channel.metadata["offered_qos_profiles"])
         # what the graph's publishers offer (read from discovery, as rosbag2 does)
