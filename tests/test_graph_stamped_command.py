@@ -94,7 +94,7 @@ def test_a_controller_answering_one_measurement_behind_is_counted_late_and_warne
     assert report["plain_u_ignored"] >= 50                       # /u repeated each stamped u: never applied twice
     print(f"one measurement behind, stamped: {answered} answers, {report['ticks']} ticks, "
           f"{report['late_controls']} late controls, {report['stale_answers']} stale answers, "
-          f"latency p50 {report['control_latency_us']['p50']} us")       # docs/safety.md
+          f"latency p50 {report['control_latency_us']['p50']} us\n{warning}")       # docs/safety.md
 
 
 def test_a_controller_of_plain_u_only_is_followed_as_before(graph):
