@@ -89,8 +89,12 @@ def driver(tmp_path):
         if fault is None:         # the simulated plant, in real time, as the robot
             from deadzone_es_ros.ros.orchestration.graph import find_executable
 
+            # motor_off: the watchdog row checks that u_applied goes to 0 once u stops; with the
+            # default fallback stabiliser in charge the plant holds the robot instead, and its u
+            # (a limit cycle of the LQG without compensation) is near ±0.05 A 1 s into the silence:
+            # the row then passed or failed by one sample's timing
             cmd = [find_executable("plant"), "--ros-args", "--params-file", PHYSICAL, "-p", "mode:=realtime",
-                   "-p", "tilt_limit:=10.0"]
+                   "-p", "tilt_limit:=10.0", "-p", "plant.on_command_loss:=motor_off"]
         else:
             cmd = [sys.executable, "-m", "tests.broken_plants", "--fault", fault, "--config", PHYSICAL]
         started.append(_Driver(cmd, tmp_path, fault or "plant"))
