@@ -117,6 +117,21 @@ def test_a_plain_u_controller_is_followed_again_once_stamped_commands_stop():
     assert loop.late_controls <= 31
 
 
+def test_an_older_answer_never_replaces_the_answer_to_the_last_measurement():
+    clock = FakeClock()
+    loop, pacing, outputs, schedule = realtime(FakeDriver(), clock, config())
+    for _ in range(3):
+        tick = schedule.wait()
+        sent = outputs.of("measurement")
+        if len(sent) >= 2:
+            pacing.command_stamped(1.0, sent[-1][1], clock())      # the answer to the last measurement
+            pacing.command_stamped(2.0, sent[-2][1], clock())      # then one to the measurement before
+        else:
+            pacing.command_stamped(0.0, sent[-1][1] if sent else NO_MEASUREMENT, clock())
+        pacing.tick(tick)
+    assert loop.driver.commands[-1] == 1.0 and loop.stale_answers == 1 and loop.late_controls == 0
+
+
 def test_a_stamped_answer_to_a_measurement_never_sent_is_applied_and_said_once():
     clock = FakeClock()
     lines = []

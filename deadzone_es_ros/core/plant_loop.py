@@ -27,7 +27,8 @@ its topics. Tests drive it with a fake driver, fake outputs and an injected cloc
   ``missed_steps``), never replaying them with a stale u; the plant's own absence is not
   counted as the controller's silence (:func:`silence_start_after_stall`);
 * statistics — late controls (a tick without a fresh u), control latency (measurement sent →
-  u received), tick lateness against t_0 + k Ts, send-period jitter, driver errors.
+  u received; for a stamped u, from the measurement it answers), stale and unmatched answers,
+  tick lateness against t_0 + k Ts, send-period jitter, driver errors.
 
 **Hooks** (methods a subclass or the lead's safety additions override; each is called from
 exactly one place): :meth:`PlantLoop.motor_off_command` (what the watchdog applies while u is
@@ -399,7 +400,7 @@ class RealtimePacing:
 
     mode = "realtime"
     lockstep = False
-    takes_commands = True      # the loop thread takes /u itself (take_commands) just before a tick
+    takes_commands = True      # the loop thread takes /u_stamped and /u itself (take_commands) just before a tick
 
     def __init__(self, loop: PlantLoop, clock_ns: Callable[[], int] = time.monotonic_ns,
                  wall_clock_ns: Callable[[], int] = time.time_ns):
@@ -458,8 +459,11 @@ class RealtimePacing:
             return
         self._closed()
         with loop.lock:
-            self._take(u, arrived_ns)
             verdict, sent_ns = self.stamps.judge(stamp_ns)
+            if verdict == FRESH or not loop.u_fresh:
+                self._take(u, arrived_ns)
+            else:              # the answer to the last measurement is held: an older one never replaces it
+                loop.last_u_s = arrived_ns / 1e9
             if sent_ns is not None and loop.running and (verdict != FRESH or not loop.u_fresh):
                 loop.latencies_us.add((arrived_ns - sent_ns) / 1e3)
             if verdict == FRESH:
