@@ -9,7 +9,7 @@ import threading
 
 import pytest
 
-from tests.paths import wait_for
+from tests.paths import PHYSICAL, wait_for
 
 pytestmark = pytest.mark.graph
 
@@ -73,13 +73,31 @@ class _BehindController:
         self.thread.join(10.0)
 
 
+def _plant_with(graph, stamped: bool):
+    """The plant alone, with the test's controller up before it starts (so its first ticks
+    already find the controller's answers: none is late for the controller's start-up)."""
+    from deadzone_es_ros.ros.orchestration.graph import Graph
+
+    g = Graph([PHYSICAL], AT_REST, mode="realtime", nodes=("plant",), observers=0,
+              log_dir=str(graph.base / f"graph{len(graph.graphs)}"), match_timeout=60.0)
+    graph.graphs.append(g)             # stopped at teardown, its logs in a failure's report
+    controller = _BehindController(g, stamped)
+    try:
+        g.start()
+    except BaseException:
+        controller.close()
+        raise
+    return g, controller
+
+
 def test_a_controller_answering_one_measurement_behind_is_counted_late_and_warned(graph):
-    g = graph(AT_REST, mode="realtime", nodes=("plant",), observers=0)
-    controller = _BehindController(g, stamped=True)
+    g, controller = _plant_with(graph, stamped=True)
     try:
         plant = g.processes["plant"]
         wait_for(lambda: "falling behind" in g.log_text("plant") or plant.poll() is not None, timeout=240,
                  what="the plant warning that the loop falls behind")
+        wait_for(lambda: controller.answered >= 120 or plant.poll() is not None, timeout=240,
+                 what="120 answers, each to the measurement before the last")
         answered = controller.answered
     finally:
         controller.close()
@@ -100,8 +118,7 @@ def test_a_controller_answering_one_measurement_behind_is_counted_late_and_warne
 def test_a_controller_of_plain_u_only_is_followed_as_before(graph):
     """The same controller, one measurement behind, on /u alone (an older controller, a user's
     own): no stamp to judge, so the plant keeps the arrival rule (and it looks on time)."""
-    g = graph(AT_REST, mode="realtime", nodes=("plant",), observers=0)
-    controller = _BehindController(g, stamped=False)
+    g, controller = _plant_with(graph, stamped=False)
     try:
         plant = g.processes["plant"]
         wait_for(lambda: "first u received" in g.log_text("plant") or plant.poll() is not None, timeout=240,
