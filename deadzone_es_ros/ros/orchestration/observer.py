@@ -27,6 +27,7 @@ class Observation:
     receive_times: dict[str, np.ndarray]         # monotonic seconds per message
     values: dict[str, np.ndarray]                # series name -> values in arrival order
     measurement_stamps_ns: np.ndarray            # header.stamp [ns] of each /measurement
+    answer_stamps_ns: np.ndarray                 # header.stamp [ns] of each /u_stamped (real time)
     sequence_gaps: dict[str, int]
     last_clock_s: float | None
     sim_receipts: dict[str, tuple[int, float, float]] = field(default_factory=dict)
@@ -96,6 +97,7 @@ class Observer:
         self.times: dict[str, list[float]] = {topic.name: [] for topic in topics}
         self.values: dict[str, list[float]] = {topic.series: [] for topic in topics if topic.series}
         self.stamps: list[int] = []
+        self.answer_stamps: list[int] = []           # /u_stamped (real time): the measurement each u answers
         self.sequences = {topic.name: SequenceTracker() for topic in topics}
         self.last_clock_s = None
         self.sim_receipts: dict[str, list] = {}      # topic -> [n, first sim s, last sim s]
@@ -105,8 +107,9 @@ class Observer:
                 callback = self._on_clock
             elif topic.series:
                 callback = self._callback(topic.name, self.values[topic.series], cdr_float64)
-            else:                                    # /measurement: keep its header stamp
-                callback = self._callback(topic.name, self.stamps, clock_stamp_ns)
+            else:                                    # /measurement, /u_stamped: keep the header stamp
+                callback = self._callback(topic.name, self.answer_stamps if topic.name == "/u_stamped" else
+                                          self.stamps, clock_stamp_ns)
             # Deep reader history: a busy test process never drops a sample of a fast lockstep run.
             self.subscriptions[topic.name] = self.node.create_subscription(
                 message_class(topic.type), self.resolved[topic.name], callback, topic_qos(topic.name, depth=qos_depth),
@@ -211,6 +214,7 @@ class Observer:
                 receive_times={t: np.asarray(v, dtype=float) for t, v in self.times.items()},
                 values={n: np.asarray(v, dtype=float) for n, v in self.values.items()},
                 measurement_stamps_ns=np.asarray(self.stamps, dtype=np.int64),
+                answer_stamps_ns=np.asarray(self.answer_stamps, dtype=np.int64),
                 sequence_gaps={t: q.gaps for t, q in self.sequences.items()}, last_clock_s=self.last_clock_s,
                 sim_receipts={t: tuple(v) for t, v in self.sim_receipts.items()})
 
