@@ -6,6 +6,8 @@ fail the row that names their fault; another /u publisher is refused. And the ro
 import subprocess
 import sys
 
+import math
+
 import numpy as np
 import pytest
 
@@ -31,6 +33,15 @@ def test_the_watchdog_row_tells_motor_off_from_a_held_input():
     assert off.passed and "motor off 0.110 s after the last u" in off.measured
     assert not held.passed and "no watchdog" in held.measured
     assert not silent.passed and "own clock" in silent.measured
+
+
+def test_the_watchdog_row_passes_a_fallback_that_no_longer_applies_the_last_u_but_not_a_noisy_held_u():
+    times = list(np.arange(1, 101) * 0.01)
+    limit_cycle = [1.0] * 10 + [0.2 * math.sin(2 * math.pi * 0.6 * t) for t in times[10:]]
+    fallback = dc.check_watchdog(0.0, times, limit_cycle, 1.0, 0.05)
+    noisy_held = dc.check_watchdog(0.0, times, [1.0 + 0.04 * (-1) ** k for k in range(100)], 1.0, 0.05)
+    assert fallback.passed and "a fallback holds the robot" in fallback.measured
+    assert not noisy_held.passed and "no watchdog" in noisy_held.measured
 
 
 def test_the_stamp_row_names_the_clock_of_the_stamps():
@@ -85,16 +96,14 @@ class _Driver:
 def driver(tmp_path):
     started = []
 
-    def start(fault=None):
+    def start(fault=None, on_command_loss="motor_off"):
         if fault is None:         # the simulated plant, in real time, as the robot
             from deadzone_es_ros.ros.orchestration.graph import find_executable
 
-            # motor_off: the watchdog row checks that u_applied goes to 0 once u stops; with the
-            # default fallback stabiliser in charge the plant holds the robot instead, and its u
-            # (a limit cycle of the LQG without compensation) is near ±0.05 A 1 s into the silence:
-            # the row then passed or failed by one sample's timing
+            # motor_off: once u stops u_applied goes to 0; fallback (the default): the plant's
+            # stabiliser holds the robot, u_applied a small limit cycle about 0
             cmd = [find_executable("plant"), "--ros-args", "--params-file", PHYSICAL, "-p", "mode:=realtime",
-                   "-p", "tilt_limit:=10.0", "-p", "plant.on_command_loss:=motor_off"]
+                   "-p", "tilt_limit:=10.0", "-p", f"plant.on_command_loss:={on_command_loss}"]
         else:
             cmd = [sys.executable, "-m", "tests.broken_plants", "--fault", fault, "--config", PHYSICAL]
         started.append(_Driver(cmd, tmp_path, fault or "plant"))
@@ -106,11 +115,14 @@ def driver(tmp_path):
 
 
 @pytest.mark.graph
-def test_the_simulated_plant_passes_every_row(driver, capsys):
-    plant = driver()
+@pytest.mark.parametrize("on_command_loss, watchdog", [("motor_off", "motor off"),
+                                                       ("fallback", "a fallback holds the robot")])
+def test_the_simulated_plant_passes_every_row(driver, capsys, on_command_loss, watchdog):
+    plant = driver(on_command_loss=on_command_loss)
     code, rows, out, err = _check(capsys, "--wait", str(DEADLINE_S))
     assert code == 0, out + err + plant.log.read_text()
     assert set(rows.values()) == {"PASS"} and len(rows) == 8
+    assert f"| watchdog | PASS | {watchdog}" in out
     assert "check-driver published" in out and "u itself" in out
 
 

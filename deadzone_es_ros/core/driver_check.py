@@ -163,11 +163,20 @@ def check_step(sent: list[float], applied: list[float], amplitude: float) -> Row
                f"lag {lag}, correlation {corr:.2f}, gain {gain:.2f}", expected)
 
 
+#: u_applied samples right after the last u whose median is what the last u gives (a held input).
+HELD_SAMPLES = 3
+
+
 def check_watchdog(last_u_s: float, times_s: list[float], applied: list[float], silence_s: float,
                    tolerance: float) -> Row:
     """After the last u (at ``last_u_s``): the driver goes on publishing and, within the silence,
-    its applied input goes to 0 (|u_applied| ≤ tolerance) and stays there."""
-    expected = f"u_applied → 0 (±{tolerance:g}) within {silence_s:g} s of the last u, still publishing"
+    its applied input goes to 0 (|u_applied| ≤ tolerance) and stays there — or a stabiliser of the
+    driver's own holds the robot (the plant loop's fallback, docs/safety.md): over the second half
+    of the silence u_applied's mean is no longer, within the tolerance, what the last u gave
+    (the median of the first :data:`HELD_SAMPLES` u_applied after it), which a driver without a
+    watchdog, holding the last u, never shows."""
+    expected = (f"u_applied → 0 (±{tolerance:g}) within {silence_s:g} s of the last u, or no longer the "
+                f"last u (a fallback holding the robot), still publishing")
     after = [(t - last_u_s, a) for t, a in zip(times_s, applied) if t > last_u_s]
     if not after:
         return Row("watchdog", False, "no measurement after u stopped: the driver must run on its own clock",
@@ -176,6 +185,12 @@ def check_watchdog(last_u_s: float, times_s: list[float], applied: list[float], 
     if all(off):
         return Row("watchdog", False, "inconclusive: the last u was applied as 0 already", expected)
     if not off[-1]:
+        tail = np.asarray([a for _, a in after[len(after) // 2:]], float)
+        last = float(np.median([a for _, a in after[:HELD_SAMPLES]]))
+        if len(after) >= 2 * HELD_SAMPLES and abs(float(tail.mean()) - last) > tolerance:
+            return Row("watchdog", True, f"a fallback holds the robot: u_applied {tail.min():.3g}…{tail.max():.3g} A "
+                       f"over the last {after[-1][0] - after[len(after) // 2][0]:.2f} s of the silence, not the "
+                       f"{last:.3g} A of the last u", expected)
         held = after[-1][1]
         return Row("watchdog", False,
                    f"no watchdog: u_applied still {held:.3g} A {after[-1][0]:.2f} s after the last u", expected)
