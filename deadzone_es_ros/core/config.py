@@ -79,6 +79,7 @@ class ExtremumSeekerConfig:
     significance: float = 0.01        # edge: one-sided level of a significant J difference
     edge_margin: float = 0.04         # edge: δ̂ settles this far above the edge
     watch_holds: int = 3              # edge: quiet holds before a re-measurement below the edge
+    edge_slope: float = 0.0           # edge: prior steep-side slope dJ/dδ (model knowledge); 0 = learn it
     theta_limit: float = float("inf")  # |θ| beyond this is implausible: rejected like a non-finite sample
     #: every ``extremum_seeker.*`` value by its short name, the fields above included: an
     #: estimator of core/extensions reads its own registered parameters here
@@ -177,7 +178,7 @@ def _seeker_config(v: Mapping[str, Any]) -> ExtremumSeekerConfig:
         hold_tolerance=v["extremum_seeker.hold_tolerance"], hold_max=v["extremum_seeker.hold_max"],
         probe_step=v["extremum_seeker.probe_step"], step_limit=v["extremum_seeker.step_limit"],
         significance=v["extremum_seeker.significance"], edge_margin=v["extremum_seeker.edge_margin"],
-        watch_holds=v["extremum_seeker.watch_holds"],
+        watch_holds=v["extremum_seeker.watch_holds"], edge_slope=v["extremum_seeker.edge_slope"],
         parameters={name.split(".", 1)[1]: value for name, value in v.items()
                     if name.startswith("extremum_seeker.")})
 

@@ -536,7 +536,8 @@ class EdgeEstimator(SecantEstimator):
 
     def _forget_all(self) -> None:
         self.pairs: list[list[float]] = [[] for _ in range(self.batch)]
-        self.slope = np.full(self.batch, np.nan)        # steep-side slope dJ/dδ (> 0), remembered
+        prior = float(self.config.edge_slope)           # model knowledge (0: none, learn it)
+        self.slope = np.full(self.batch, prior if prior > 0.0 else np.nan)  # steep-side dJ/dδ (> 0), remembered
         self.down = np.zeros(self.batch)                # consecutive flat steps down
         self.quiet = np.zeros(self.batch, dtype=int)    # holds in a row without a move
         self.tracking = np.zeros(self.batch, dtype=bool)  # converged once: descents in small steps
@@ -549,6 +550,7 @@ class EdgeEstimator(SecantEstimator):
 
     def activate(self) -> None:
         self._forget_all()
+        self._pending = np.zeros(self.batch)            # the first move, taken on the first sample
         super().activate()
         if self.config.auto_tune:                   # repeated blocks of θ before the start: σ of J at δ̂0
             recent = self._meter.recent()
@@ -575,6 +577,12 @@ class EdgeEstimator(SecantEstimator):
                         self.RESOLUTION * self.scale[row])
         return abs(a - b) > threshold
 
+    def _small(self, row: int, j: float) -> bool:
+        """J is below half of what the steep side gives one ``edge_margin`` below the edge (the
+        slope known): a point past the edge, whatever its transient or noise."""
+        slope = self.slope[row]
+        return bool(np.isfinite(slope) and j < 0.5 * slope * self.config.edge_margin)
+
     # -- the holds ----------------------------------------------------------------------------------
     def estimate(self, k: int, cost: np.ndarray, delta: np.ndarray, active: bool) -> np.ndarray:
         if not active:
@@ -589,6 +597,10 @@ class EdgeEstimator(SecantEstimator):
         self._sum_delta = self._sum_delta + np.where(measuring, delta, 0.0)
         self._n = self._n + measuring
         xi = self._zero.copy()
+        pending = getattr(self, "_pending", None)
+        if pending is not None and np.any(pending != 0.0):   # the first move (planned at activate)
+            xi, self._pending = pending, np.zeros(self.batch)
+            self._sum_delta = self._sum_delta - xi             # this sample's δ is the one applied next
         for row in np.nonzero(t >= self._block_end)[0]:
             level = float(np.sqrt(self._sum_sq[row] / self._n[row]))
             applied = float(self._sum_delta[row] / self._n[row])
@@ -620,11 +632,11 @@ class EdgeEstimator(SecantEstimator):
         return xi
 
     def _plan(self, row: int, delta_hat: float) -> float:
-        """The first decision, from J(δ̂0) measured before the start (``auto_tune``): the first
-        hold is a probe at the planned δ (δ̂ itself moves once that hold is measured)."""
+        """The first decision, from J(δ̂0) measured before the start (``auto_tune``): δ̂ moves
+        on the first sample of ES (ξ then), so the first hold is at δ̂ itself."""
         self.scale[row] = max([self.scale[row]] + [j for _, j in self.points[row]])
-        xi = self._next(row, delta_hat)
-        self.offset[row] = -xi
+        self._pending[row] = self._next(row, delta_hat)
+        self.offset[row] = 0.0
         return 0.0
 
     # -- the decision -------------------------------------------------------------------------------
@@ -638,7 +650,8 @@ class EdgeEstimator(SecantEstimator):
             # up from rest, not a flat map; not remembered, back to the edge
             return self._next(row, delta_hat)
         old = [p for p in points if abs(p[0] - applied) <= 1e-6]
-        if old and self.differs(row, value, old[0][1]) and not 0.5 < value / max(old[0][1], 1e-300) < 2.0:
+        if (old and self.differs(row, value, old[0][1]) and not 0.5 < value / max(old[0][1], 1e-300) < 2.0
+                and not self._small(row, max(value, old[0][1]))):
             # the map moved under a re-measurement (a significant change, by a factor of 2 or more)
             rose = value > old[0][1]
             points[:] = [(applied, value)]
@@ -647,8 +660,8 @@ class EdgeEstimator(SecantEstimator):
             if rose:                                        # δ* went up: to the predicted edge
                 excess = np.sqrt(max(value * value - old[0][1] * old[0][1], 0.0))
                 up = (excess / self.slope[row] + self.config.edge_margin if np.isfinite(self.slope[row])
-                      else self.config.probe_step)
-                return self._move(row, delta_hat, applied + min(up, self.config.step_limit))
+                      else self.config.probe_step)            # at most probe_step: the next hold says more
+                return self._move(row, delta_hat, applied + min(up, self.config.probe_step, self.config.step_limit))
         self._fresh[row] = not old                          # a δ not measured before
         remember(points, applied, value, self.MEMORY)
         return self._next(row, delta_hat)
@@ -684,11 +697,17 @@ class EdgeEstimator(SecantEstimator):
                 if slope > 0.0:
                     self.slope[row] = slope
             b_flat = len(flat) > 1 or bool(right)            # b has a neighbour above: it is past the edge
+            if b_flat and np.isfinite(self.slope[row]) and jl > jb:
+                # b is past the edge, so the edge is at most db: the slope is at least the chord's
+                # (a slope learned from a transient's J would put the edge above b and send δ̂ up)
+                self.slope[row] = max(self.slope[row], (jl - jb) / (db - dl))
             if np.isfinite(self.slope[row]):
                 edge = dl + jl / self.slope[row]
             elif not b_flat:                                 # b may still be on the steep side
                 slope = (jl - jb) / (db - dl)
                 edge = db + jb / slope if slope > 0.0 else db + c.probe_step
+                if edge < db + margin:                       # b at or past the edge: it lies in (dl, db]
+                    edge = None
             else:
                 edge = None
             self.down[row] = 0
@@ -709,6 +728,8 @@ class EdgeEstimator(SecantEstimator):
                     self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
                 else:
                     self.points[row][:] = [p for p in self.points[row] if p[0] <= dl + 1e-6 or p[0] > edge]
+                    if np.isfinite(self.slope[row]):         # the raised point and the slope: the edge
+                        return self._move(row, delta_hat, edge + margin)
                 return self._next(row, delta_hat)
             if edge is None:                                 # one point below, none of the slope: bisect
                 target = dl + 0.5 * (db - dl) if db - dl > 2.0 * margin else db
@@ -719,15 +740,19 @@ class EdgeEstimator(SecantEstimator):
                     target = db
             if abs(target - delta_hat) <= 1e-9 and self.quiet[row] + 1 >= c.watch_holds:
                 # watching: probe 2 margins below the edge (within the band), re-measuring it
-                if edge is not None:
+                if edge is not None and edge - dl <= 4.0 * margin:
                     target = max(min(edge, db) - 1.5 * margin, delta_hat - 2.5 * margin)
+                elif edge is not None:                       # an edge extrapolated from afar: below b
+                    target = db - 1.5 * margin
                 else:                                        # the edge lies in (dl, db]: between them
                     target = max(db - 2.0 * margin, 0.5 * (dl + db))
                 target = min(target, delta_hat - 0.5 * margin)
             return self._move(row, delta_hat, target)
         # nothing significantly higher below b
         below = [p for p in pts if p[0] < delta_hat - 1e-6]
-        falling = abs(db - self._falling[row]) <= 1e-6       # b's J was still falling: an upper bound only
+        # b's J was still falling: an upper bound only (unless below what the steep side gives one
+        # margin below the edge: then b is past the edge, whatever the transient's tail)
+        falling = abs(db - self._falling[row]) <= 1e-6 and not self._small(row, jb)
         if right and len(pts) >= 2 and not falling:          # a V: the right-branch secant
             dr, jr = right[0]
             slope = (jr - jb) / (dr - db)
@@ -738,13 +763,17 @@ class EdgeEstimator(SecantEstimator):
             return self._move(row, delta_hat, target)
         # flat: less compensation; a flat probe makes the points below it stale
         self.points[row][:] = [p for p in self.points[row] if p[0] >= db - 1e-6]
-        # converged once, or b not settled: small steps
-        base = 2.0 * c.edge_margin if self.tracking[row] or falling else c.probe_step
+        # converged once, or b not settled: small steps; else the full step limit (one point
+        # below the edge then gives the edge: with the slope, or by bisection)
+        base = 2.0 * c.edge_margin if self.tracking[row] or falling else c.step_limit
         step = min(base * 2.0 ** self.down[row], c.step_limit)
         if db - step < c.delta_hat_min and db > c.delta_hat_min + 1e-9:
             step = db - c.delta_hat_min
         if db <= c.delta_hat_min + 1e-9:                     # at the lower bound: probe up once
             self.down[row] = 0
+            if len(pts) == 1 and np.isfinite(self.slope[row]) and not self._small(row, jb):
+                # below δ* (nothing lies below the bound): the slope gives the edge
+                return self._move(row, delta_hat, db + jb / self.slope[row] + c.edge_margin)
             return self._move(row, delta_hat, db + c.probe_step if len(pts) == 1 else db)
         self.down[row] += 1
         return self._move(row, delta_hat, db - step)
