@@ -661,7 +661,7 @@ class EdgeEstimator(SecantEstimator):
                 excess = np.sqrt(max(value * value - old[0][1] * old[0][1], 0.0))
                 up = (excess / self.slope[row] + self.config.edge_margin if np.isfinite(self.slope[row])
                       else self.config.probe_step)            # at most probe_step: the next hold says more
-                return self._move(row, delta_hat, applied + min(up, self.config.probe_step, self.config.step_limit))
+                return self._move(row, delta_hat, applied + min(up, self.config.step_limit))
         self._fresh[row] = not old                          # a δ not measured before
         remember(points, applied, value, self.MEMORY)
         return self._next(row, delta_hat)
@@ -695,9 +695,11 @@ class EdgeEstimator(SecantEstimator):
                 dl2, jl2 = apart[-1]
                 slope = (jl2 - jl) / (dl - dl2)
                 if slope > 0.0:
-                    self.slope[row] = slope
+                    prior = float(self.config.edge_slope)
+                    # with a prior: a learned slope within a factor of 2 of it (a transient's J is no slope)
+                    self.slope[row] = min(max(slope, 0.5 * prior), 2.0 * prior) if prior > 0.0 else slope
             b_flat = len(flat) > 1 or bool(right)            # b has a neighbour above: it is past the edge
-            if b_flat and np.isfinite(self.slope[row]) and jl > jb:
+            if b_flat and c.edge_slope <= 0.0 and np.isfinite(self.slope[row]) and jl > jb:
                 # b is past the edge, so the edge is at most db: the slope is at least the chord's
                 # (a slope learned from a transient's J would put the edge above b and send δ̂ up)
                 self.slope[row] = max(self.slope[row], (jl - jb) / (db - dl))
