@@ -573,8 +573,10 @@ class EdgeEstimator(SecantEstimator):
     def differs(self, row: int, a: float, b: float) -> bool:
         """J a and b differ significantly: by more than max(z·σ, ``hold_tolerance``·max(a, b),
         ``RESOLUTION``·the largest J measured)."""
-        threshold = max(self.z * self._sigma(row), self.config.hold_tolerance * max(a, b),
-                        self.RESOLUTION * self.scale[row])
+        resolution = self.RESOLUTION * self.scale[row]
+        if np.isfinite(self.slope[row]):   # an absolute scale: a quarter of J one edge_margin below the edge
+            resolution = min(resolution, 0.25 * self.slope[row] * self.config.edge_margin)
+        threshold = max(self.z * self._sigma(row), self.config.hold_tolerance * max(a, b), resolution)
         return abs(a - b) > threshold
 
     def _small(self, row: int, j: float) -> bool:
