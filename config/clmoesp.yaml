@@ -11,5 +11,3 @@
   ros__parameters:
     plant:
       model: clmoesp
-    extremum_seeker:
-      edge_slope: 0.057             # edge estimator prior: the static map falls 0.0569 per unit below the edge

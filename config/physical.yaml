@@ -18,5 +18,3 @@
       model: physical               # physical | clmoesp
     simulation:
       t_end: 1000.0                 # [s], Fig 4.5
-    extremum_seeker:
-      edge_slope: 0.025             # edge estimator prior: the static map falls 0.0249 per unit below the edge

@@ -22,7 +22,8 @@ EDGE = {"extremum_seeker.estimator": "edge", "extremum_seeker.start_time": 0.0, 
         "extremum_seeker.cost_window": 4, "extremum_seeker.stale_periods": 5, "extremum_seeker.gain": 1.0,
         "extremum_seeker.hold_period": 10, "extremum_seeker.hold_settle": 0.0, "extremum_seeker.hold_measure": 1,
         "extremum_seeker.hold_tolerance": 0.05, "extremum_seeker.hold_max": 4, "extremum_seeker.probe_step": 0.5,
-        "extremum_seeker.step_limit": 2.0, "extremum_seeker.edge_margin": 0.04, "extremum_seeker.watch_holds": 3}
+        "extremum_seeker.step_limit": 2.0, "extremum_seeker.edge_margin": 0.04, "extremum_seeker.watch_holds": 3,
+        "extremum_seeker.edge_slope": 0.0}   # model-free (the physical model's preset prior is 0.025)
 
 
 def one_sided(edge):
@@ -168,3 +169,56 @@ def test_hour_statistics_measure_time_outside_the_worst_error_and_a_trend():
     assert stats["max_abs"] == pytest.approx(0.2) and sum(stats["counts"]) == 990
     drifting = hour_statistics(np.linspace(0.0, 0.09, 3600), 1.0)
     assert drifting["slope_per_hour"] == pytest.approx(0.09, rel=1e-3)
+
+
+# -- the prior steep-side slope (extremum_seeker.edge_slope) ------------------------------------------
+def _first_inside(history, edge, tol=0.1):
+    """Per row, the first step from which δ̂ stays within ±tol of the edge (len if never)."""
+    out = []
+    for row in history:
+        bad = np.flatnonzero(np.abs(row - edge) > tol)
+        out.append(0 if bad.size == 0 else bad[-1] + 1)
+    return np.array(out)
+
+
+def test_with_the_prior_slope_one_point_below_gives_the_edge_sooner_than_without():
+    starts, steps = [3.0, 4.0], 1200
+    without = _drive(_seeker(starts), one_sided(1.3), steps)
+    prior = _drive(_seeker(starts, **{"extremum_seeker.edge_slope": 0.025}), one_sided(1.3), steps)
+    assert np.all(np.abs(prior[:, -300:] - 1.3) <= 0.1) and np.all(np.abs(without[:, -300:] - 1.3) <= 0.1)
+    first_prior, first_without = _first_inside(prior, 1.3), _first_inside(without, 1.3)
+    assert np.all(first_prior <= first_without) and np.any(first_prior < first_without), (first_prior,
+                                                                                        first_without)
+
+
+def test_a_prior_slope_wrong_by_less_than_a_factor_of_two_still_settles_at_the_edge():
+    for wrong in (0.015, 0.04):                      # the map's slope is 0.025
+        history = _drive(_seeker([0.0, 4.0], **{"extremum_seeker.edge_slope": wrong}), one_sided(2.0), 2000)
+        assert np.all(np.abs(history[:, -500:] - 2.0) <= 0.1), (wrong, history[:, -1])
+
+
+def test_with_a_prior_a_learned_slope_stays_within_a_factor_of_two_of_it():
+    seeker = _seeker([4.0], **{"extremum_seeker.edge_slope": 0.025})
+    _drive(seeker, one_sided(2.0), 2000, noise=1.1e-4, seed=4)
+    assert 0.0125 <= seeker.estimator.slope[0] <= 0.05
+
+
+def test_under_noise_with_the_prior_it_never_wanders_up_and_settles():
+    starts = [3.0, 4.0]
+    history = _drive(_seeker(starts, **{"extremum_seeker.edge_slope": 0.025}), one_sided(2.0), 3000,
+                     noise=1.1e-4, seed=3)
+    assert np.all(history.max(axis=1) <= np.array(starts) + 1e-12)
+    assert np.all(np.abs(history[:, -1500:] - 2.0) <= 0.1), history[:, -1]
+
+
+# -- on the models (robust.yaml with the models' prior slopes) -------------------------------------------
+@pytest.mark.parametrize("model, target, starts", (("physical", 1.0, (3.0, 4.0)), ("physical", 2.0, (4.0,)),
+                                                   ("clmoesp", 3.0, (0.0,))))
+def test_on_the_models_noise_free_it_is_inside_the_band_within_15_s_and_stays(model, target, starts):
+    from deadzone_es_ros.benchmarks.es_cases import case_config, run
+
+    config = case_config(model, 60.0, target)
+    assert config.seeker.edge_slope > 0.0                    # the model's prior (physical.yaml, clmoesp.yaml)
+    delta_hat, width = run(config, starts)
+    times = settle_time(delta_hat - width, config.seeker.start_step, config.sample_time)
+    assert np.all(times <= 15.0), times

@@ -25,7 +25,7 @@ SHORT = {"simulation.t_end": 30.0, "extremum_seeker.start_time": 5.0}
 
 def test_clmoesp_presets_differ_from_the_table_defaults_and_are_valid():
     presets = model_presets("clmoesp")
-    assert presets == {"tilt_limit": 10.0, "extremum_seeker.gain": 1.0}
+    assert presets == {"tilt_limit": 10.0, "extremum_seeker.gain": 1.0, "extremum_seeker.edge_slope": 0.057}
     assert all(SPECS[name].default != value for name, value in presets.items())
     assert model_presets("physical") == {} and model_presets("no such model") == {} and model_presets(3) == {}
     assert MODELS["clmoesp"].presets == presets

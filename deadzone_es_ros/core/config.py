@@ -79,7 +79,7 @@ class ExtremumSeekerConfig:
     significance: float = 0.01        # edge: one-sided level of a significant J difference
     edge_margin: float = 0.04         # edge: δ̂ settles this far above the edge
     watch_holds: int = 3              # edge: quiet holds before a re-measurement below the edge
-    edge_slope: float = 0.0           # edge: prior steep-side slope dJ/dδ (model knowledge); 0 = learn it
+    edge_slope: float = 0.025         # edge: prior steep-side slope dJ/dδ (model knowledge); 0 = learn it
     theta_limit: float = float("inf")  # |θ| beyond this is implausible: rejected like a non-finite sample
     #: every ``extremum_seeker.*`` value by its short name, the fields above included: an
     #: estimator of core/extensions reads its own registered parameters here

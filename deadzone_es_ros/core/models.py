@@ -234,9 +234,11 @@ register_model("physical", physical_model, "physical-equation model, Table 4.1, 
                files=("physical.yaml",), linear=True)
 # The CL-MOESP experiment of §4.5: its identified states are not in radians (the start-up
 # transient of x5 reaches ~1.4, beyond the 1 rad tilt stop), and K = 3, the thesis's gain, does
-# not settle on this model while K = 1 converges (README table).
+# not settle on this model while K = 1 converges (README table). extremum_seeker.edge_slope is
+# the edge estimator's prior: its static map falls 0.0569 per unit of delta_hat below the edge
+# (the table's default 0.025 is the physical model's 0.0249; docs/extremum_seeking.md).
 register_model("clmoesp", clmoesp_model, "5-state CL-MOESP identified model as printed (§4.2.2)",
-               presets={"tilt_limit": 10.0, "extremum_seeker.gain": 1.0},
+               presets={"tilt_limit": 10.0, "extremum_seeker.gain": 1.0, "extremum_seeker.edge_slope": 0.057},
                files=("physical.yaml", "clmoesp.yaml"), linear=True)
 def nonlinear_model(params: Mapping[str, Any]) -> WheelModel:
     """The nonlinear twin's linearisation at upright, ZOH at Ts (:func:`.twin.linearised_model`):

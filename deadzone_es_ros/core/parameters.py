@@ -371,10 +371,11 @@ PARAMETERS: list[ParameterSpec] = [
     ParameterSpec("extremum_seeker.watch_holds", "integer", 3,
                   "edge: after this many quiet holds at the edge, re-measure 1.5*edge_margin below it "
                   "(follows a dead-zone that shrinks)", 1, 10**6, nodes=_ES),
-    ParameterSpec("extremum_seeker.edge_slope", "double", 0.0,
-                  "edge: prior steep-side slope dJ/d(delta_hat) below the edge (model knowledge, e.g. the "
-                  "static map's: scripts/static_cost_map); one point below then gives the edge; 0 = none, "
-                  "learned from two points below (model-free)", 0.0, 1e6, nodes=_ES),
+    ParameterSpec("extremum_seeker.edge_slope", "double", 0.025,
+                  "edge: prior steep-side slope dJ/d(delta_hat) below the edge (model knowledge: the static "
+                  "map's, scripts/static_cost_map; 0.025 physical, the clmoesp preset 0.057); one point below "
+                  "then gives the edge, a learned slope is kept within a factor 2 of it; 0 = none, learned "
+                  "from two points below (model-free)", 0.0, 1e6, nodes=_ES),
 ]
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
