@@ -222,3 +222,12 @@ def test_on_the_models_noise_free_it_is_inside_the_band_within_15_s_and_stays(mo
     delta_hat, width = run(config, starts)
     times = settle_time(delta_hat - width, config.seeker.start_step, config.sample_time)
     assert np.all(times <= 15.0), times
+
+
+def test_hour_statistics_count_from_the_first_stay_inside_not_from_a_pass_through_the_band():
+    # the first descent passes through ±0.1 for 5 s, dips 2 below, then stays inside
+    error = np.concatenate([np.full(10, 2.0), np.zeros(5), np.full(10, -2.0), np.zeros(975)])
+    stats = hour_statistics(error, 1.0, converged_s=30.0)
+    assert stats["first_s"] == 25.0 and stats["max_abs"] == 0.0 and stats["outside_percent"] == 0.0
+    never = hour_statistics(np.full(20, 0.5), 1.0, converged_s=30.0)
+    assert never["first_s"] == 20.0 and never["max_abs"] == float("inf")

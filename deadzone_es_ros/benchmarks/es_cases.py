@@ -11,7 +11,8 @@ file and prints one line per setting with the goal beside the result:
   ES start: back within ±0.1 of the new δ* in ≤ 20 s, staying (60 s after the step);
 * ``ramp`` — the true δ ramps at ±0.005/s for 200 s from 60 s after the start: tracking error
   ≤ 0.1 once caught up (from 20 s after the ramp starts to 60 s after it ends);
-* ``hour`` — 1 h of ES, σ = 1e-3, δ* = 2, δ̂0 = 4: after the first entry into ±0.1, the time
+* ``hour`` — 1 h of ES, σ = 1e-3, δ* = 2, δ̂0 = 4: after the first convergence (the start of the
+  first 30 s inside ±0.1; a pass through the band during the first descent does not count), the time
   outside ±0.1 ≤ 1 %, never beyond ±0.3, no trend (the means of the two halves within 0.02);
   the histogram of δ̂ − δ* is printed.
 
@@ -142,18 +143,27 @@ def case_ramp():
     return rows
 
 
-def hour_statistics(error: np.ndarray, sample_time: float) -> dict:
-    """After the first entry into ±0.1: time outside ±0.1 [%], max |error|, the two halves' means,
-    the least-squares slope [per hour] and a histogram (0.025 bins over ±0.3)."""
-    inside = np.flatnonzero(np.abs(error) <= TOL)
-    first = int(inside[0]) if inside.size else error.size
+#: the first convergence of the hour case: the start of the first stay of this long inside ±0.1
+#: (a pass through the band during the first descent is not a convergence)
+CONVERGED_S = 30.0
+
+
+def hour_statistics(error: np.ndarray, sample_time: float, converged_s: float = CONVERGED_S) -> dict:
+    """After the first convergence (the start of the first ``converged_s`` inside ±0.1): time
+    outside ±0.1 [%], max |error|, the two halves' means, the least-squares slope [per hour] and a
+    histogram (0.025 bins over ±0.3)."""
+    window = max(int(round(converged_s / sample_time)), 1)
+    outside = np.concatenate([np.abs(error) > TOL, [True]]).astype(int)
+    runs = np.convolve(outside, np.ones(window, int), "valid")[:error.size]   # outside samples per window
+    quiet = np.flatnonzero(runs[:max(error.size - window + 1, 0)] == 0)
+    first = int(quiet[0]) if quiet.size else error.size
     tail = error[first:]
     half = tail.size // 2
     edges = np.round(np.arange(-0.3, 0.3001, 0.025), 3)
     counts, _ = np.histogram(np.clip(tail, -0.3, 0.3), edges)
     hours = np.arange(tail.size) * sample_time / 3600.0
     slope = float(np.polyfit(hours, tail, 1)[0]) if tail.size > 2 else float("nan")
-    return {"first_s": first * sample_time, "outside_percent": float(np.mean(np.abs(tail) > TOL) * 100),
+    return {"first_s": first * sample_time, "outside_percent": float(np.mean(np.abs(tail) > TOL) * 100) if tail.size else float("nan"),
             "max_abs": float(np.abs(tail).max()) if tail.size else float("inf"),
             "halves": (float(tail[:half].mean()), float(tail[half:].mean())) if half else (np.nan, np.nan),
             "slope_per_hour": slope, "edges": edges.tolist(), "counts": counts.tolist()}
@@ -167,7 +177,7 @@ def case_hour():
     a, b = stats["halves"]
     rows = [
         _row("hour", "physical, σ=1e-3, δ̂0=4, 1 h", "outside ±0.1 ≤ 1 %",
-             f"{stats['outside_percent']:.2f} % (first in ±0.1 after {stats['first_s']:.1f} s)",
+             f"{stats['outside_percent']:.2f} % (converged after {stats['first_s']:.1f} s)",
              stats["outside_percent"] <= 1.0),
         _row("hour", "", "never beyond ±0.3", f"max error {stats['max_abs']:.3f}", stats["max_abs"] <= 0.3),
         _row("hour", "", "no trend: half means within 0.02",
