@@ -492,7 +492,14 @@ class EdgeEstimator(SecantEstimator):
       z = 2.33).
     * **Flat means less compensation.** Among points J cannot tell apart from the lowest, the one
       with the least δ is the reference b. With nothing significantly higher below b, δ̂ steps
-      down from b by ``probe_step``, doubled after every flat step (at most ``step_limit``).
+      down from b by the full ``step_limit`` until converged once, then by 2·``edge_margin``,
+      doubled after every flat step. The first move (planned from J(δ̂0) before the start) is
+      taken on the first sample, so the first hold is at δ̂ itself.
+    * **The prior slope** ``edge_slope`` (model knowledge: the static map's steep side, 0.025 in
+      the table for the physical model, 0.057 the clmoesp preset; 0 = none, model-free): one
+      point (δ_l, J_l) below b then gives the edge δ_l + J_l/s; a learned slope is kept within a
+      factor 2 of it (a J difference measured while δ* drifted is no slope); a J difference of
+      ¼·s·``edge_margin`` is always resolved.
     * **The edge from the steep side.** Points below b are significantly higher (δ̂ < δ*, the
       limit cycle is back). From the nearest two of them (or the nearest and the remembered
       steep-side slope; the two at least 1.5·``edge_margin`` apart) the secant reaches J = 0 at
