@@ -29,3 +29,15 @@ def test_the_twins_static_map_has_its_minimum_below_the_cliff_and_moves_with_the
     assert J[2] > 3 * J[1] and J[1] < J[0]                # the cliff just above δ−..δ: J jumps past 1.9
     assert K[1] > K[3] and K[4] > 3 * K[3]                # +0.6 on both widths: the cliff is past 2.5
     assert base["sigma_min"] > 0 and base["near"][1] == 1.9
+
+
+def test_a_pass_through_the_band_is_not_a_convergence_of_the_long_run():
+    from deadzone_es_ros.benchmarks.es_cases import CONVERGED_S, hour_statistics
+
+    ts = 0.01
+    error = np.full(int(3 * CONVERGED_S / ts), -1.9)
+    error[100:600] = 0.05                         # 5 s inside ±0.1, then down to the bound again
+    stats = hour_statistics(error, ts)
+    assert stats["first_s"] == error.size * ts and np.isnan(stats["outside_percent"])
+    error[1000:] = 0.05                           # then inside for good
+    assert hour_statistics(error, ts)["first_s"] == 1000 * ts

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from ..io.parameter_files import default_config_path, load_config
-from .es_cases import STARTS, TOL, _fmt, _row, hour_statistics, settle_time
+from .es_cases import CONVERGED_S, STARTS, TOL, _fmt, _row, hour_statistics, settle_time
 
 FILES = ("physical.yaml", "twin.yaml")
 PRESET = "robust.yaml"
@@ -163,10 +163,9 @@ def case_twin():
     config = case_config(LONG_S, 0)
     result, wall = run(config, (4.0,))
     error = result["delta_hat"][0, config.seeker.start_step:] - target
-    entered = bool(np.any(np.abs(error) <= TOL))
-    if entered:
-        stats = hour_statistics(error, config.sample_time)
-    else:                    # never converged: the statistics of the whole ES run instead
+    stats = hour_statistics(error, config.sample_time)      # converged: the first 30 s inside ±0.1
+    entered = stats["first_s"] < error.size * config.sample_time
+    if not entered:          # never converged: the statistics of the whole ES run instead
         half = error.size // 2
         edges = np.round(np.arange(-0.3, 0.3001, 0.025), 3)
         counts, _ = np.histogram(np.clip(error, -0.3, 0.3), edges)
@@ -176,8 +175,8 @@ def case_twin():
                  "slope_per_hour": float(np.polyfit(np.arange(error.size) * config.sample_time / 3600.0, error, 1)[0])}
     a, b = stats["halves"]
     label = f"twin.yaml, δ̂0=4, {LONG_S / 3600:g} h ({wall:.0f} s wall)"
-    first = (f"first in ±0.1 after {stats['first_s']:.1f} s" if entered else
-             f"never in ±0.1: the whole run; final δ̂ {result['delta_hat'][0, -1]:.3f}")
+    first = (f"converged after {stats['first_s']:.1f} s" if entered else
+             f"never {CONVERGED_S:g} s in ±0.1: the whole run; final δ̂ {result['delta_hat'][0, -1]:.3f}")
     rows += [
         _row("twin", label, "outside ±0.1 ≤ 1 %", f"{stats['outside_percent']:.2f} % ({first})",
              entered and stats["outside_percent"] <= 1.0),
