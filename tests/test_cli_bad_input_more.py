@@ -55,7 +55,9 @@ def _one_line(proc, code, *words):
 def test_study_prints_its_table_before_an_output_write_fails(tmp_path):
     proc = _cli("study", "K", "--t-end", "5", "--out", tmp_path / "d", fsize=5000)
     _one_line(proc, 1, "cannot write", "study.png", "File too large")
-    assert proc.stdout.startswith("| K | final δ̂") and len(proc.stdout.splitlines()) == 2 + 5, proc.stdout
+    lines = proc.stdout.splitlines()          # the table (header, rule, 5 rows), then: ES never started in 5 s
+    assert proc.stdout.startswith("| K | final δ̂") and len(lines) == 2 + 5 + 1, proc.stdout
+    assert lines[-1].startswith("note: extremum seeking starts at 200"), proc.stdout
 
 
 @pytest.mark.parametrize("param, values, words", [

@@ -32,7 +32,8 @@ def test_a_study_that_ends_before_the_seeker_starts_says_so_instead_of_converged
     out = tmp_path / "early"                  # physical.yaml: ES from 200 s; the run ends at 20 s
     assert main(["study", "K", "--model", "physical", "--values", "1,3", "--t-end", "20", "--out", str(out)]) == 0
     captured = capsys.readouterr()
-    assert "ES never started" in captured.out and "after the run's end at 20 s" in captured.err
+    assert "ES never started" in captured.out and "after the run's end at 20 s" in captured.out
+    assert captured.err == ""
     rows = json.loads((out / "study.json").read_text())["rows"]
     assert [row["time_to_0.1_s"] for row in rows] == [None, None]
     assert all("never started" in row["note"] for row in rows)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import sys
 
 import numpy as np
 
@@ -244,10 +243,9 @@ def main(args) -> int:
                        f"{study['rows'][0]['value']:g}: {refused}")
     table = markdown_table(study)
     print(table, end="", flush=True)                 # the result first: then the files
-    if any(row.get("note") == ES_NEVER_STARTED for row in study["rows"]):
-        print(f"study: extremum seeking starts at {es_start if es_start is not None else 'never'} s, after the "
-              f"run's end at {config.t_end:g} s: no row was sought (give a longer --t-end)",
-              file=sys.stderr, flush=True)
+    if any(row.get("note") == ES_NEVER_STARTED for row in study["rows"]):   # part of the result: stdout
+        print(f"note: extremum seeking starts at {es_start if es_start is not None else 'never'} s, after the "
+              f"run's end at {config.t_end:g} s: no row was sought (give a longer --t-end)", flush=True)
     png = os.path.join(args.out, "study.png")
     summary = {k: v for k, v in study.items() if k != "curves"}
     summary.update({"model": args.model, "estimator": config.seeker.estimator, "png": png,
