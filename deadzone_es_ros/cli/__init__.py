@@ -11,6 +11,7 @@ on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import sys
 
@@ -71,20 +72,62 @@ class Terminated(KeyboardInterrupt):
         self.signum = signum
 
 
+#: The signals recorded while a verb is inside :func:`signals_deferred` (None: outside).
+_deferred: list[int] | None = None
+
+
+def _signal_exception(signum: int) -> BaseException:
+    import signal
+
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
 def _raise_terminated(signum, frame):
-    raise Terminated(signum)
+    if _deferred is not None:
+        _deferred.append(signum)
+        return
+    raise _signal_exception(signum)
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """A section a signal must not cut in two — ``import rclpy`` (an exception raised inside the C
+    extension's initialisation becomes "ImportError: initialization failed"), ``rclpy.init()``
+    and the first node (rclpy's handler shuts the context down and rcl refuses the node): a
+    SIGINT/SIGTERM/SIGHUP arriving inside is recorded, and raised when the section ends, so the
+    verb ends as that signal ends it (exit 130 / 128 + N), never in a traceback of what it broke."""
+    global _deferred
+    if _deferred is not None:                        # nested: the outer section raises
+        yield
+        return
+    _deferred = []
+    try:
+        yield
+    except Exception:
+        caught, _deferred = _deferred, None
+        if caught:
+            raise _signal_exception(caught[0]) from None
+        raise
+    finally:
+        caught, _deferred = _deferred or [], None
+    if caught:
+        raise _signal_exception(caught[0])
 
 
 def _terminate_like_ctrl_c() -> dict:
-    """SIGTERM/SIGHUP -> :class:`Terminated` (a verb may arm its own handlers over these);
+    """SIGTERM/SIGHUP -> :class:`Terminated`, SIGINT -> KeyboardInterrupt as Python's own handler,
+    both deferred inside :func:`signals_deferred` (a verb may arm its own handlers over these);
     returns the previous handlers."""
     import signal
 
     previous = {}
-    for name in ("SIGTERM", "SIGHUP"):
+    for name in ("SIGTERM", "SIGHUP", "SIGINT"):
         signum = getattr(signal, name, None)
-        if signum is not None and signal.getsignal(signum) is not signal.SIG_IGN:
-            previous[signum] = signal.signal(signum, _raise_terminated)
+        if signum is None or signal.getsignal(signum) is signal.SIG_IGN:
+            continue
+        if signum == signal.SIGINT and signal.getsignal(signum) is not signal.default_int_handler:
+            continue                                 # somebody else's SIGINT handler: keep it
+        previous[signum] = signal.signal(signum, _raise_terminated)
     return previous
 
 

@@ -276,3 +276,26 @@ def load_run(bag: str, verb: str, namespace: str | None = None):
               "the run record (and this result) takes the first node's value (plant, controller, "
               "extremum_seeker)", file=sys.stderr)
     return run
+
+
+def init_and_create_node(node_name: str, **node_options):
+    """``import rclpy``, ``rclpy.init()`` and the verb's node, with a signal that lands in between
+    deferred to the end (:func:`deadzone_es_ros.cli.signals_deferred`): the verb then ends as
+    that signal ends it, not in rcl's "rcl_shutdown() was called" or a failed import."""
+    from .. import signals_deferred
+
+    node = None
+    try:
+        with signals_deferred():
+            import rclpy
+
+            rclpy.init()
+            node = rclpy.create_node(node_name, **node_options)
+    except BaseException:
+        import rclpy
+
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        raise
+    return rclpy, node

@@ -129,10 +129,9 @@ def format_message(message, indent: str = "") -> str:
 
 def _start(node_name: str):
     ensure_localhost_discovery()
-    import rclpy
+    from ._common import init_and_create_node
 
-    rclpy.init()
-    return rclpy, rclpy.create_node(node_name, start_parameter_services=False)
+    return init_and_create_node(node_name, start_parameter_services=False)
 
 
 def _message_class(type_name: str):

@@ -198,15 +198,14 @@ def main(args) -> int:
         raise CliError(f"bag '{args.bag}' has no messages to play on {', '.join(played)}")
 
     ensure_localhost_discovery()
-    import rclpy
-
     from ...ros.message_types import UnknownMessageType, message_class
 
     from ...core.topology import normalize_namespace
 
     names = remap_topics(topics, recorded_ns, normalize_namespace(args.namespace) if args.namespace else recorded_ns)
-    rclpy.init()
-    node = rclpy.create_node("replay")
+    from ._common import init_and_create_node
+
+    rclpy, node = init_and_create_node("replay")
     status = 0
     try:
         publishers = {}
