@@ -231,3 +231,62 @@ def test_hour_statistics_count_from_the_first_stay_inside_not_from_a_pass_throug
     assert stats["first_s"] == 25.0 and stats["max_abs"] == 0.0 and stats["outside_percent"] == 0.0
     never = hour_statistics(np.full(20, 0.5), 1.0, converged_s=30.0)
     assert never["first_s"] == 20.0 and never["max_abs"] == float("inf")
+
+
+# -- the edge's drift rate (extremum_seeker.edge_drift_max) ----------------------------------------------
+PRIOR = {"extremum_seeker.edge_slope": 0.025}
+
+
+def _drive_rates(seeker, edge_at, steps, noise=0.0, seed=0):
+    """δ̂ and the estimator's drift rate [per sample] per step, the one-sided map's edge at ``edge_at(k)``."""
+    rng = np.random.default_rng(seed)
+    history, rates = np.zeros(steps), np.zeros(steps)
+    for k in range(steps):
+        theta = one_sided(edge_at(k))(seeker.delta) + (rng.normal(0.0, noise, 1) if noise else 0.0)
+        history[k] = seeker.step(theta).delta_hat[0]
+        rates[k] = seeker.estimator.rate[0]
+    return history, rates
+
+
+def _ramp(k):   # 2 → 3 from step 2000 to 6000 (0.025 per s at Ts = 0.01 s)
+    return 2.0 + min(max(k - 2000, 0), 4000) / 4000
+
+
+@pytest.mark.parametrize("noise", (0.0, 1.1e-4))
+def test_with_a_drift_rate_a_ramping_edge_is_followed_within_the_band_and_without_it_is_not(noise):
+    steps = 9000
+    edge = np.array([_ramp(k) for k in range(steps)])
+    errors = {}
+    for drift in (0.0, 0.05):
+        history, rates = _drive_rates(_seeker([4.0], **PRIOR, **{"extremum_seeker.edge_drift_max": drift}),
+                                      _ramp, steps, noise, seed=2)
+        errors[drift] = np.abs(history - edge)[2500:7000].max()    # caught up: from 5 s after the ramp's start
+        if drift:
+            assert np.all(np.abs(rates) <= drift * 0.01 + 1e-15)   # the rate stays within its bound
+            assert np.median(rates[4000:6000]) > 0.5 / 4000         # the ramp's rate (1/4000 per sample) found
+    assert errors[0.05] <= 0.1 < errors[0.0], errors
+
+
+def test_noise_alone_gives_no_drift_rate():
+    history, rates = _drive_rates(_seeker([3.0], **PRIOR, **{"extremum_seeker.edge_drift_max": 0.05}),
+                                  lambda k: 2.0, 12000, noise=1.1e-4, seed=4)
+    assert np.all(rates == 0.0), np.abs(rates).max()
+    assert np.all(np.abs(history[-6000:] - 2.0) <= 0.1)
+
+
+def test_a_step_of_the_edge_is_not_a_ramp_it_resets_the_rate():
+    # the ramp gives a rate; a step of −0.6 at its end is followed without carrying the rate on
+    def edge_at(k):
+        return _ramp(k) - (0.6 if k >= 6000 else 0.0)
+
+    seeker = _seeker([4.0], **PRIOR, **{"extremum_seeker.edge_drift_max": 0.05})
+    history, rates = _drive_rates(seeker, edge_at, 10000)
+    assert rates[5900] > 0.0                                   # tracking the ramp before the step
+    assert np.all(rates[7000:] == 0.0), rates[7000:].max()     # the step reset it: no drift afterwards
+    assert np.all(np.abs(history[8000:] - 2.4) <= 0.1), history[-1]
+
+
+def test_without_a_drift_bound_no_rate_is_ever_estimated():
+    seeker = _seeker([4.0], **PRIOR)       # edge_drift_max 0: the table's default
+    _, rates = _drive_rates(seeker, _ramp, 7000)
+    assert np.all(rates == 0.0)

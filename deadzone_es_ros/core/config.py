@@ -80,6 +80,7 @@ class ExtremumSeekerConfig:
     edge_margin: float = 0.04         # edge: δ̂ settles this far above the edge
     watch_holds: int = 3              # edge: quiet holds before a re-measurement below the edge
     edge_slope: float = 0.025         # edge: prior steep-side slope dJ/dδ (model knowledge); 0 = learn it
+    edge_drift_max: float = 0.0       # edge: largest drift rate of the edge tracked [per s]; 0 = none
     theta_limit: float = float("inf")  # |θ| beyond this is implausible: rejected like a non-finite sample
     #: every ``extremum_seeker.*`` value by its short name, the fields above included: an
     #: estimator of core/extensions reads its own registered parameters here
@@ -179,6 +180,7 @@ def _seeker_config(v: Mapping[str, Any]) -> ExtremumSeekerConfig:
         probe_step=v["extremum_seeker.probe_step"], step_limit=v["extremum_seeker.step_limit"],
         significance=v["extremum_seeker.significance"], edge_margin=v["extremum_seeker.edge_margin"],
         watch_holds=v["extremum_seeker.watch_holds"], edge_slope=v["extremum_seeker.edge_slope"],
+        edge_drift_max=v["extremum_seeker.edge_drift_max"],
         parameters={name.split(".", 1)[1]: value for name, value in v.items()
                     if name.startswith("extremum_seeker.")})
 

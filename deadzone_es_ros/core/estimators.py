@@ -527,6 +527,10 @@ class EdgeEstimator(SecantEstimator):
     """
 
     NOISE_PAIRS = 20
+    #: edge estimates in the drift line (``edge_drift_max``)
+    FIXES = 4
+    #: an edge estimate only from a point at most this many ``edge_margin`` below the edge
+    FIX_REACH = 6.0
     #: differences below this fraction of the largest J measured are not resolved (noise-free
     #: runs: the flat side's 1e-6 J is below a move's transient)
     RESOLUTION = 5e-3
@@ -554,6 +558,12 @@ class EdgeEstimator(SecantEstimator):
         self._blocks_j: list[list[float]] = [[] for _ in range(self.batch)]
         self.noise = np.full(self.batch, np.nan)        # σ_J (published)
         self.scale = np.zeros(self.batch)               # largest J measured
+        self.fixes: list[list[tuple[float, float]]] = [[] for _ in range(self.batch)]  # (sample, edge) estimates
+        self.rate = np.zeros(self.batch)                # drift of the edge per sample (0: none significant)
+        self._k_last = np.full(self.batch, np.nan)      # sample of the last decision (the memory's frame)
+        self._shift = np.zeros(self.batch)              # the memory's shift at this decision (rate · Δk)
+        self._fixed = np.zeros(self.batch, dtype=bool)  # this decision gave an edge estimate
+        self._k = 0
 
     def activate(self) -> None:
         self._forget_all()
@@ -606,6 +616,7 @@ class EdgeEstimator(SecantEstimator):
         self._sum_delta = self._sum_delta + np.where(measuring, delta, 0.0)
         self._n = self._n + measuring
         xi = self._zero.copy()
+        self._k = int(k)
         pending = getattr(self, "_pending", None)
         if pending is not None and np.any(pending != 0.0):   # the first move (planned at activate)
             xi, self._pending = pending, np.zeros(self.batch)
@@ -652,13 +663,20 @@ class EdgeEstimator(SecantEstimator):
     def _decide(self, row: int, applied: float, value: float, delta_hat: float, rising: bool = False) -> float:
         self.scale[row] = max(self.scale[row], value)
         points = self.points[row]
+        old = [p for p in points if abs(p[0] - applied) <= 1e-6]
+        self._fixed[row] = False
+        shift = self.rate[row] * (self._k - self._k_last[row]) if np.isfinite(self._k_last[row]) else 0.0
+        self._k_last[row] = self._k
+        self._shift[row] = shift
+        if shift != 0.0:                  # the map drifts: the remembered points move with it
+            points[:] = [(d + shift, j) for d, j in points]
+            self._falling[row] = self._falling[row] + shift
         if rising and value < self.RESOLUTION * self.scale[row] and points and applied < min(
                 p[0] for p in points if not self.differs(
                 row, p[1], min(q[1] for q in points))) - 1e-6:
             # J still growing below the flat points, and still unresolved: a limit cycle building
             # up from rest, not a flat map; not remembered, back to the edge
             return self._next(row, delta_hat)
-        old = [p for p in points if abs(p[0] - applied) <= 1e-6]
         if (old and self.differs(row, value, old[0][1]) and not 0.5 < value / max(old[0][1], 1e-300) < 2.0
                 and not self._small(row, max(value, old[0][1]))):
             # the map moved under a re-measurement (a significant change, by a factor of 2 or more)
@@ -670,20 +688,66 @@ class EdgeEstimator(SecantEstimator):
                 excess = np.sqrt(max(value * value - old[0][1] * old[0][1], 0.0))
                 up = (excess / self.slope[row] + self.config.edge_margin if np.isfinite(self.slope[row])
                       else self.config.probe_step)            # at most probe_step: the next hold says more
+                if np.isfinite(self.slope[row]) and excess / self.slope[row] <= self.FIX_REACH * self.config.edge_margin:
+                    self._fix(row, applied + excess / self.slope[row])
                 return self._move(row, delta_hat, applied + min(up, self.config.step_limit))
         self._fresh[row] = not old                          # a δ not measured before
+        if shift != 0.0:   # drifting: a newer point supersedes the older ones it (nearly) repeats
+            points[:] = [p for p in points if abs(p[0] - applied) > 0.5 * self.config.edge_margin]
         remember(points, applied, value, self.MEMORY)
         return self._next(row, delta_hat)
 
+    def _fix(self, row: int, edge: float) -> None:
+        """An edge estimate from the newest hold (at the centre of its last two blocks): the drift
+        rate of the edge is the least-squares line through the last ``FIXES`` estimates when they
+        agree on it (residuals ≤ ½·``edge_margin``) and it moved by at least one ``edge_margin``
+        over them, clamped to ±``edge_drift_max``; an estimate 3·``edge_margin`` off the line is a
+        step (a jump, not a drift), one ``edge_margin`` off a rate means the drift changed: the
+        estimates restart from it with no rate."""
+        c = self.config
+        self._fixed[row] = True
+        if c.edge_drift_max <= 0.0:
+            return
+        t = float(self._k - self._measure[row])
+        fixes = self.fixes[row]
+        if fixes:
+            t0, e0 = fixes[-1]
+            miss = abs(edge - (e0 + self.rate[row] * (t - t0)))
+            # a step: further off than 3 margins plus the largest drift since the last estimate
+            if miss > 3.0 * c.edge_margin + c.edge_drift_max * c.sample_time * (t - t0) or (self.rate[row] != 0.0 and miss > c.edge_margin):
+                fixes.clear()
+        fixes.append((t, float(edge)))
+        del fixes[:-self.FIXES]
+        self.rate[row] = 0.0
+        if len(fixes) >= 2:
+            ts = np.array([f[0] for f in fixes])
+            es = np.array([f[1] for f in fixes])
+            if ts[-1] - ts[0] <= 0.0:
+                return
+            rate, offset = np.polyfit(ts - ts[0], es, 1)
+            residual = np.abs(es - (offset + rate * (ts - ts[0]))).max()
+            if abs(rate) * (ts[-1] - ts[0]) >= c.edge_margin and residual <= 0.5 * c.edge_margin:
+                bound = c.edge_drift_max * c.sample_time
+                self.rate[row] = float(min(max(rate, -bound), bound))
+
+    def _here(self, row: int, delta_hat: float, target: float) -> bool:
+        """``target`` (before the drift's lead) is where δ̂ is, moved with the edge's drift."""
+        shift = float(self._shift[row])
+        lead = self.rate[row] * self._measure[row] if self.rate[row] != 0.0 else 0.0
+        return abs(target + lead - delta_hat - shift) <= (1e-9 if shift == 0.0 and lead == 0.0 else 1e-6)
+
     def _move(self, row: int, delta_hat: float, target: float) -> float:
         c = self.config
+        if self.rate[row] != 0.0:        # lead the drift by one block (half the next hold)
+            target = target + self.rate[row] * self._measure[row]
         target = min(max(target, delta_hat - c.step_limit, c.delta_hat_min), delta_hat + c.step_limit,
                      c.delta_hat_max)
         self.offset[row] = 0.0
-        if abs(target - delta_hat) <= 1e-9:
-            self.quiet[row] += 1
+        shift = float(self._shift[row])
+        if abs(target - delta_hat - shift) <= (1e-9 if shift == 0.0 else 1e-6):
+            self.quiet[row] += 1               # staying at the edge (moving with its drift)
             self.tracking[row] = True
-            return 0.0
+            return 0.0 if shift == 0.0 else delta_hat - target
         self.quiet[row] = 0
         return delta_hat - target
 
@@ -714,6 +778,9 @@ class EdgeEstimator(SecantEstimator):
                 self.slope[row] = max(self.slope[row], (jl - jb) / (db - dl))
             if np.isfinite(self.slope[row]):
                 edge = dl + jl / self.slope[row]
+                dn, jn = self.points[row][-1]
+                if not self._fixed[row] and (dn, jn) in left and jn / self.slope[row] <= self.FIX_REACH * margin:
+                    self._fix(row, dn + jn / self.slope[row])  # the newest hold is below the edge: an estimate
             elif not b_flat:                                 # b may still be on the steep side
                 slope = (jl - jb) / (db - dl)
                 edge = db + jb / slope if slope > 0.0 else db + c.probe_step
@@ -749,7 +816,7 @@ class EdgeEstimator(SecantEstimator):
                 target = (min(edge, db) if b_flat else edge) + margin
                 if b_flat and abs(target - db) < 0.5 * margin:
                     target = db
-            if abs(target - delta_hat) <= 1e-9 and self.quiet[row] + 1 >= c.watch_holds:
+            if self._here(row, delta_hat, target) and self.quiet[row] + 1 >= c.watch_holds:
                 # watching: probe 2 margins below the edge (within the band), re-measuring it
                 if edge is not None and edge - dl <= 4.0 * margin:
                     target = max(min(edge, db) - 1.5 * margin, delta_hat - 2.5 * margin)

@@ -377,6 +377,11 @@ PARAMETERS: list[ParameterSpec] = [
                   "map's, scripts/static_cost_map; 0.025 physical, the clmoesp preset 0.057); one point below "
                   "then gives the edge, a learned slope is kept within a factor 2 of it; 0 = none, learned "
                   "from two points below (model-free)", 0.0, 1e6, nodes=_ES),
+    ParameterSpec("extremum_seeker.edge_drift_max", "double", 0.0,
+                  "edge: largest drift rate of the edge [per s] the seeker tracks: successive edge estimates "
+                  "that agree on a line (a drift of at least edge_margin) give a rate, clamped to this, and "
+                  "delta_hat follows the predicted edge; a jump of 3*edge_margin (a step) or a miss of one "
+                  "edge_margin resets it; 0 = no rate (the edge re-measured only)", 0.0, 1e3, nodes=_ES),
 ]
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
