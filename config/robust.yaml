@@ -5,7 +5,8 @@
 # measures the noise of its own J (differences of repeated blocks), moves only on differences
 # significant at the 1 % level, steps toward LESS compensation where J is flat within the noise,
 # settles edge_margin above the edge where J starts to rise, and keeps re-measuring (and probing
-# 2*edge_margin below) to follow a dead-zone that drifts. Its prior steep-side slope
+# 2*edge_margin below) to follow a dead-zone that drifts; successive edge estimates that agree on a
+# line give the edge's drift rate (at most edge_drift_max), and delta_hat follows the predicted edge. Its prior steep-side slope
 # extremum_seeker.edge_slope comes from the parameter table (0.025, the physical model's static
 # map) or the model's preset (clmoesp: 0.057); set it to 0 here for a model-free seeker. fast.yaml is kept as it was (its numbers
 # and tests are unchanged); this file is the one for noisy sensors and long runs.
@@ -28,3 +29,4 @@
       significance: 0.01            # one-sided level of a significant J difference
       edge_margin: 0.04             # settle this far above the edge
       watch_holds: 3                # quiet holds before a re-measurement below the edge
+      edge_drift_max: 0.01          # [per s] largest drift rate of the edge tracked (0 = none)

@@ -524,11 +524,17 @@ class EdgeEstimator(SecantEstimator):
       probe below the edge whose J is still growing at ``hold_max`` (a limit cycle building up
       from rest, noise-free) is not taken for flat: δ̂ returns to the edge. Every move is at most ``step_limit``, so a jump never lands more than the
       step limit below δ*; δ̂ stays within the anti-windup bounds (the seeker clamps it).
+    * **The edge's drift** (``edge_drift_max`` > 0; robust.yaml 0.01 per s): successive edge
+      estimates at known times give a drift rate (:meth:`_fix`); the remembered points move with
+      it at every hold, δ̂ goes to the predicted edge + ``edge_margin`` led by one block, and the
+      edge is re-measured at least every ``watch_holds`` holds. A rate of 0 (the table's default,
+      or no significant drift) is the behaviour without it, operation for operation.
     """
 
     NOISE_PAIRS = 20
     #: edge estimates in the drift line (``edge_drift_max``)
     FIXES = 4
+    FIXES_MIN = 3
     #: an edge estimate only from a point at most this many ``edge_margin`` below the edge
     FIX_REACH = 6.0
     #: differences below this fraction of the largest J measured are not resolved (noise-free
@@ -563,6 +569,7 @@ class EdgeEstimator(SecantEstimator):
         self._k_last = np.full(self.batch, np.nan)      # sample of the last decision (the memory's frame)
         self._shift = np.zeros(self.batch)              # the memory's shift at this decision (rate · Δk)
         self._fixed = np.zeros(self.batch, dtype=bool)  # this decision gave an edge estimate
+        self._since_fix = np.zeros(self.batch, dtype=int)  # holds since the last edge estimate
         self._k = 0
 
     def activate(self) -> None:
@@ -665,12 +672,15 @@ class EdgeEstimator(SecantEstimator):
         points = self.points[row]
         old = [p for p in points if abs(p[0] - applied) <= 1e-6]
         self._fixed[row] = False
+        self._since_fix[row] += 1
         shift = self.rate[row] * (self._k - self._k_last[row]) if np.isfinite(self._k_last[row]) else 0.0
         self._k_last[row] = self._k
         self._shift[row] = shift
         if shift != 0.0:                  # the map drifts: the remembered points move with it
             points[:] = [(d + shift, j) for d, j in points]
             self._falling[row] = self._falling[row] + shift
+            # the last hold's point, moved with the edge (the holds' lengths differ: within half a margin)
+            old = [p for p in points if abs(p[0] - applied) <= 0.5 * self.config.edge_margin][-1:]
         if rising and value < self.RESOLUTION * self.scale[row] and points and applied < min(
                 p[0] for p in points if not self.differs(
                 row, p[1], min(q[1] for q in points))) - 1e-6:
@@ -698,14 +708,17 @@ class EdgeEstimator(SecantEstimator):
         return self._next(row, delta_hat)
 
     def _fix(self, row: int, edge: float) -> None:
-        """An edge estimate from the newest hold (at the centre of its last two blocks): the drift
-        rate of the edge is the least-squares line through the last ``FIXES`` estimates when they
-        agree on it (residuals ≤ ½·``edge_margin``) and it moved by at least one ``edge_margin``
-        over them, clamped to ±``edge_drift_max``; an estimate 3·``edge_margin`` off the line is a
-        step (a jump, not a drift), one ``edge_margin`` off a rate means the drift changed: the
-        estimates restart from it with no rate."""
+        """An edge estimate from the newest hold (at the centre of its last two blocks; from a point
+        at most ``FIX_REACH`` margins below the edge). The edge's drift rate is the least-squares
+        line through the last ``FIXES`` estimates (at least ``FIXES_MIN``) when they agree on it
+        (residuals ≤ ½·``edge_margin``; otherwise the oldest are dropped: the drift changed) and
+        it moved by at least one ``edge_margin`` over them (noise alone gives no rate), clamped to
+        ±``edge_drift_max``. An estimate further than 3·``edge_margin`` (plus the largest drift
+        since the last one) off the line is a step, not a drift: the estimates restart from it,
+        with no rate."""
         c = self.config
         self._fixed[row] = True
+        self._since_fix[row] = 0
         if c.edge_drift_max <= 0.0:
             return
         t = float(self._k - self._measure[row])
@@ -714,27 +727,33 @@ class EdgeEstimator(SecantEstimator):
             t0, e0 = fixes[-1]
             miss = abs(edge - (e0 + self.rate[row] * (t - t0)))
             # a step: further off than 3 margins plus the largest drift since the last estimate
-            if miss > 3.0 * c.edge_margin + c.edge_drift_max * c.sample_time * (t - t0) or (self.rate[row] != 0.0 and miss > c.edge_margin):
+            if miss > 3.0 * c.edge_margin + c.edge_drift_max * c.sample_time * (t - t0):
                 fixes.clear()
         fixes.append((t, float(edge)))
         del fixes[:-self.FIXES]
         self.rate[row] = 0.0
-        if len(fixes) >= 2:
+        while len(fixes) >= self.FIXES_MIN:
             ts = np.array([f[0] for f in fixes])
             es = np.array([f[1] for f in fixes])
             if ts[-1] - ts[0] <= 0.0:
                 return
             rate, offset = np.polyfit(ts - ts[0], es, 1)
             residual = np.abs(es - (offset + rate * (ts - ts[0]))).max()
-            if abs(rate) * (ts[-1] - ts[0]) >= c.edge_margin and residual <= 0.5 * c.edge_margin:
+            if residual > 0.5 * c.edge_margin:   # not on one line: the drift changed, the oldest goes
+                del fixes[0]
+                continue
+            if abs(rate) * (ts[-1] - ts[0]) >= c.edge_margin:
                 bound = c.edge_drift_max * c.sample_time
                 self.rate[row] = float(min(max(rate, -bound), bound))
+            return
 
     def _here(self, row: int, delta_hat: float, target: float) -> bool:
         """``target`` (before the drift's lead) is where δ̂ is, moved with the edge's drift."""
         shift = float(self._shift[row])
         lead = self.rate[row] * self._measure[row] if self.rate[row] != 0.0 else 0.0
-        return abs(target + lead - delta_hat - shift) <= (1e-9 if shift == 0.0 and lead == 0.0 else 1e-6)
+        # drifting, the holds' lengths differ: "here" within a quarter margin
+        return abs(target + lead - delta_hat - shift) <= (1e-9 if shift == 0.0 and lead == 0.0
+                                                          else 0.25 * self.config.edge_margin)
 
     def _move(self, row: int, delta_hat: float, target: float) -> float:
         c = self.config
@@ -744,7 +763,7 @@ class EdgeEstimator(SecantEstimator):
                      c.delta_hat_max)
         self.offset[row] = 0.0
         shift = float(self._shift[row])
-        if abs(target - delta_hat - shift) <= (1e-9 if shift == 0.0 else 1e-6):
+        if abs(target - delta_hat - shift) <= (1e-9 if shift == 0.0 else 0.25 * c.edge_margin):
             self.quiet[row] += 1               # staying at the edge (moving with its drift)
             self.tracking[row] = True
             return 0.0 if shift == 0.0 else delta_hat - target
@@ -816,7 +835,9 @@ class EdgeEstimator(SecantEstimator):
                 target = (min(edge, db) if b_flat else edge) + margin
                 if b_flat and abs(target - db) < 0.5 * margin:
                     target = db
-            if self._here(row, delta_hat, target) and self.quiet[row] + 1 >= c.watch_holds:
+            if (self._here(row, delta_hat, target) and self.quiet[row] + 1 >= c.watch_holds
+                    or self.rate[row] != 0.0 and self._since_fix[row] >= c.watch_holds):
+                # (with a drift rate, the edge is re-measured at least every watch_holds holds)
                 # watching: probe 2 margins below the edge (within the band), re-measuring it
                 if edge is not None and edge - dl <= 4.0 * margin:
                     target = max(min(edge, db) - 1.5 * margin, delta_hat - 2.5 * margin)
