@@ -380,8 +380,8 @@ PARAMETERS: list[ParameterSpec] = [
     ParameterSpec("extremum_seeker.edge_drift_max", "double", 0.0,
                   "edge: largest drift rate of the edge [per s] the seeker tracks: successive edge estimates "
                   "that agree on a line (a drift of at least edge_margin) give a rate, clamped to this, and "
-                  "delta_hat follows the predicted edge; a jump of 3*edge_margin (a step) or a miss of one "
-                  "edge_margin resets it; 0 = no rate (the edge re-measured only)", 0.0, 1e3, nodes=_ES),
+                  "delta_hat follows the predicted edge; estimates off the line drop the oldest, a jump of "
+                  "3*edge_margin (a step) resets it; 0 = no rate (the edge re-measured only; robust.yaml 0.01)", 0.0, 1e3, nodes=_ES),
 ]
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
