@@ -5,10 +5,9 @@ rest (x(0) = 0, u inside the dead-zone: θ stays 0 whatever it applies); the con
 node of this test. Waits on events (log lines, message counts) with generous deadlines; no
 wall-clock assertion."""
 
-import threading
-
 import pytest
 
+from tests.background_node import BackgroundNode
 from tests.paths import PHYSICAL, wait_for
 
 pytestmark = pytest.mark.graph
@@ -20,40 +19,26 @@ AT_REST = {"simulation.t_end": 1000.0, "physical.initial_state": [0.0, 0.0, 0.0,
            "plant.late_recover_fraction": 0.1}
 
 
-class _BehindController:
+class _BehindController(BackgroundNode):
     """On each /measurement, the answer to the one before it: u = U_REST on /u_stamped with the
     previous measurement's stamp, then on /u (``stamped``), or on /u alone. A node in its own
     context, spun on a thread of its own."""
 
     def __init__(self, graph, stamped: bool):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
 
         from deadzone_es_ros.ros.qos import topic_qos
 
-        self._rclpy, self.JointState, self.Float64 = rclpy, JointState, Float64
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=graph.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("behind_controller", context=self.context, start_parameter_services=False)
+        super().__init__("behind_controller", graph.domain_id, start_parameter_services=False)
+        self.JointState, self.Float64 = JointState, Float64
         self.pub_stamped = (self.node.create_publisher(JointState, "/u_stamped", topic_qos("/u_stamped"))
                             if stamped else None)
         self.pub_u = self.node.create_publisher(Float64, "/u", topic_qos("/u"))
         self.previous = None
         self.answered = 0
         self.node.create_subscription(JointState, "/measurement", self.on_measurement, topic_qos("/measurement"))
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - the context was shut down by close()
-            pass
+        self.start()
 
     def on_measurement(self, msg):
         previous, self.previous = self.previous, msg.header.stamp
@@ -65,12 +50,6 @@ class _BehindController:
             self.pub_stamped.publish(answer)
         self.pub_u.publish(self.Float64(data=U_REST))
         self.answered += 1
-
-    def close(self):
-        self.executor.shutdown(timeout_sec=5.0)
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
-        self.thread.join(10.0)
 
 
 def _plant_with(graph, stamped: bool):

@@ -9,7 +9,6 @@ import os
 import struct
 import subprocess
 import sys
-import threading
 
 import pytest
 
@@ -19,6 +18,7 @@ from deadzone_es_ros.cli.verbs.replay import Send, playback_plan, qos_spec_from_
 from deadzone_es_ros.core.topology import DATA_QOS, BY_NAME, PLANT_OUTPUT_TOPICS  # noqa: E402
 from deadzone_es_ros.io.bag import BagWriter  # noqa: E402
 
+from .background_node import BackgroundNode  # noqa: E402
 from .paths import DEADLINE_S, ROOT, ros_domain, wait_for  # noqa: E402
 
 DOMAIN = ros_domain(23)
@@ -105,21 +105,14 @@ def test_replay_rejects_a_topic_the_bag_does_not_have(tmp_path):
 # Through DDS: a replay process and an in-process listener
 # ----------------------------------------------------------------------------------------------
 
-class Listener:
+class Listener(BackgroundNode):
     """In-process subscriber (graph QoS: reliable, /clock too) keeping the values in arrival order."""
 
     def __init__(self, topics=BAG_TOPICS):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-
         from deadzone_es_ros.ros.message_types import message_class
         from deadzone_es_ros.ros.qos import topic_qos
 
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("replay_listener", context=self.context)
+        super().__init__("replay_listener", DOMAIN)
         self.got = {topic: [] for topic in topics}
         for topic in topics:
             def callback(msg, topic=topic):
@@ -127,16 +120,7 @@ class Listener:
                 self.got[topic].append(value)
             self.node.create_subscription(message_class(BY_NAME[topic].type), topic, callback,
                                           topic_qos(topic, depth=1000))
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - shut down by close()
-            pass
+        self.start()
 
     def values(self, topic):
         return list(self.got[topic])
@@ -145,9 +129,7 @@ class Listener:
         wait_for(lambda: len(self.got[topic]) >= count, what=f"{count} messages on {topic}")
 
     def close(self):
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
+        super().close(timeout_s=1.0)
 
 
 @pytest.fixture
