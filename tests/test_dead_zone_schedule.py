@@ -72,12 +72,16 @@ def test_a_scheduled_run_is_bit_identical_on_the_kernels_and_the_objects_batched
     config = load_config([PHYSICAL], **{"plant.dead_zone_schedule": "step 30 +0.6; ramp 40 70 -0.02; "
                                         "random 10 80 3 0.3 5", "simulation.t_end": 90.0,
                                         "extremum_seeker.start_time": 20.0})
-    rows = {"true_dead_zone": np.array([1.5, 2.0])}
+    assert_scheduled_batch_bit_identical(config, {"true_dead_zone": np.array([1.5, 2.0])})
+
+
+def assert_scheduled_batch_bit_identical(config, rows):
+    """The scheduled batch ``rows`` on the compiled path equals the objects' bit for bit, every
+    signal and y, and the schedule does change the run."""
     compiled = simulate_batch(config, **rows, path="compiled")
     objects = simulate_batch(config, **rows, path="objects")
     for name in (*SIGNALS, "y"):
         assert np.array_equal(compiled[name], objects[name]), name
-    # and the schedule does change the run
     plain = simulate_batch(config.with_overrides(**{"plant.dead_zone_schedule": ""}), **rows, path="compiled")
     assert not np.array_equal(plain["theta"], compiled["theta"])
 

@@ -10,10 +10,11 @@ import pytest
 from deadzone_es_ros.core import kernels
 from deadzone_es_ros.core.config import build_config
 from deadzone_es_ros.core.errors import ConfigError
-from deadzone_es_ros.core.simulation import SIGNALS, build_loop, run_compiled, run_loop, simulate_batch
+from deadzone_es_ros.core.simulation import SIGNALS, build_loop, run_compiled, run_loop
 from deadzone_es_ros.core.twin import NonlinearWheelPlant
 from deadzone_es_ros.io.parameter_files import load_config
 from tests.paths import PHYSICAL, ROOT
+from tests.test_dead_zone_schedule import assert_scheduled_batch_bit_identical
 
 TWIN = os.path.join(ROOT, "config", "twin.yaml")
 DRIFT = "step 30 +0.6; ramp 40 70 -0.02; random 10 80 3 0.3 5"
@@ -49,13 +50,7 @@ def test_the_twins_offset_is_the_linear_plants_to_the_bit_and_never_makes_a_widt
 def test_a_scheduled_twin_run_is_bit_identical_on_its_compiled_loop_and_the_objects_batched_rows_too():
     config = load_config([PHYSICAL, TWIN], **{"plant.dead_zone_schedule": DRIFT, "simulation.t_end": 90.0,
                                               "extremum_seeker.start_time": 20.0})
-    rows = {"delta_hat_initial": np.array([1.0, 3.0])}
-    compiled = simulate_batch(config, **rows, path="compiled")
-    objects = simulate_batch(config, **rows, path="objects")
-    for name in (*SIGNALS, "y"):
-        assert np.array_equal(compiled[name], objects[name]), name
-    plain = simulate_batch(config.with_overrides(**{"plant.dead_zone_schedule": ""}), **rows, path="compiled")
-    assert not np.array_equal(plain["theta"], compiled["theta"])          # the schedule does change the run
+    assert_scheduled_batch_bit_identical(config, {"delta_hat_initial": np.array([1.0, 3.0])})
 
 
 @pytest.mark.skipif(not kernels.COMPILED, reason="numba is not installed")
