@@ -104,12 +104,11 @@ def signals_deferred():
     try:
         yield
     except Exception:
-        caught, _deferred = _deferred, None
-        if caught:
-            raise _signal_exception(caught[0]) from None
+        if _deferred:                                # what the signal broke gives way to the signal
+            raise _signal_exception(_deferred[0]) from None
         raise
     finally:
-        caught, _deferred = _deferred or [], None
+        caught, _deferred = _deferred, None
     if caught:
         raise _signal_exception(caught[0])
 

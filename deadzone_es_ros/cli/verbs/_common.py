@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 
 from ...core.config import ExperimentConfig
 from ...core.models import MODELS
@@ -292,10 +293,9 @@ def init_and_create_node(node_name: str, **node_options):
             rclpy.init()
             node = rclpy.create_node(node_name, **node_options)
     except BaseException:
-        import rclpy
-
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        if "rclpy" in sys.modules:                   # not when importing it was what failed
+            sys.modules["rclpy"].try_shutdown()
         raise
     return rclpy, node
