@@ -66,16 +66,11 @@ def run(config, starts):
 
 
 def settle_time(error: np.ndarray, begin: int, sample_time: float, tol: float = TOL) -> np.ndarray:
-    """Per row: seconds after sample ``begin`` from which |error| ≤ tol to the end (∞ if outside at the end)."""
-    error = np.atleast_2d(error)[:, begin:]
-    out = np.zeros(error.shape[0])
-    for row in range(error.shape[0]):
-        bad = np.flatnonzero(np.abs(error[row]) > tol)
-        if bad.size and bad[-1] == error.shape[1] - 1:
-            out[row] = np.inf
-        elif bad.size:
-            out[row] = (bad[-1] + 1) * sample_time
-    return out
+    """Per row: seconds after sample ``begin`` from which |error| ≤ tol to the end (∞ if outside
+    at the end): :func:`~.es.convergence_time` of the error against 0."""
+    from .es import convergence_time
+
+    return convergence_time(error, 0.0, begin, sample_time, tol)
 
 
 def _fmt(values) -> str:
